@@ -351,3 +351,19 @@ class NavigationEnv(gym.Env):
         if self.render_mode == "rgb_array":
             return states_to_rgb(self.state())
         return None
+
+
+def channel_cells(states: np.ndarray, channel: int) -> np.ndarray:
+    """(row, col) of the single cell with ``channel`` set, for states (..., 19, 19, 4) -> (..., 2)."""
+    flat = states[..., channel].reshape(*states.shape[:-3], GRID_SIZE * GRID_SIZE).argmax(-1)
+    return np.stack(np.divmod(flat, GRID_SIZE), axis=-1)
+
+
+def agent_cells(states: np.ndarray) -> np.ndarray:
+    """Agent (row, col) in each state: (..., 19, 19, 4) -> (..., 2)."""
+    return channel_cells(states, AGENT)
+
+
+def goal_cells(states: np.ndarray) -> np.ndarray:
+    """Goal (row, col) in each state: (..., 19, 19, 4) -> (..., 2)."""
+    return channel_cells(states, GOAL)
