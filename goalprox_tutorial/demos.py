@@ -35,6 +35,7 @@ from goalprox_tutorial.tasks import get_task, make_env
 FORMAT = "goalprox_tutorial.demos/1"
 ARRAYS_FILE = "demos.npz"
 METADATA_FILE = "metadata.json"
+_REQUIRED_METADATA = ("task", "params", "state_shape", "num_demos", "sha256")
 _VERSIONED_PACKAGES = ("goalprox_tutorial", "numpy", "gymnasium", "gymnasium-robotics", "mujoco", "torch")
 
 
@@ -233,21 +234,35 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
         raise DemoFileError(f"{directory / METADATA_FILE} is not valid JSON: {error}") from None
     if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
         raise DemoFileError(f"{directory / METADATA_FILE} is not a {FORMAT} metadata file")
-    if task is not None and metadata.get("task") != task:
+    missing = [key for key in _REQUIRED_METADATA if key not in metadata]
+    if missing:
+        raise DemoFileError(f"{directory / METADATA_FILE} lacks {missing}")
+    if task is not None and metadata["task"] != task:
         raise DemoFileError(
-            f"{directory} holds demonstrations for task {metadata.get('task')!r}, expected {task!r}"
+            f"{directory} holds demonstrations for task {metadata['task']!r}, expected {task!r}"
         )
     try:
-        with np.load(directory / ARRAYS_FILE, allow_pickle=False) as archive:
+        spec = get_task(metadata["task"])
+    except ValueError as error:
+        raise DemoFileError(f"{directory}: {error}") from None
+    try:
+        archive = np.load(directory / ARRAYS_FILE, allow_pickle=False)
+        if not isinstance(archive, np.lib.npyio.NpzFile):
+            raise DemoFileError(f"{directory / ARRAYS_FILE} is a bare array, expected an .npz archive")
+        with archive:
             arrays = {name: archive[name] for name in archive.files}
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError) as error:
-        raise DemoFileError(f"{directory / ARRAYS_FILE} is truncated or corrupt: {error}") from None
-    if arrays_sha256(arrays) != metadata.get("sha256"):
+    except DemoFileError:
+        raise
+    except Exception as error:  # zip, zlib, header parsing, pickle refusal: all mean "unreadable"
+        raise DemoFileError(f"{directory / ARRAYS_FILE} is truncated or corrupt: {error!r}") from None
+    if not {"observations", "lengths"} <= set(arrays):
+        raise DemoFileError(f"{directory / ARRAYS_FILE} lacks 'observations' or 'lengths'")
+    if arrays_sha256(arrays) != metadata["sha256"]:
         raise DemoFileError(
             f"{directory / ARRAYS_FILE} does not match the sha256 in {METADATA_FILE}: "
             "the arrays were changed, truncated or belong to another set"
         )
-    expected_shape = tuple(get_task(metadata["task"]).state_shape)
+    expected_shape = tuple(spec.state_shape)
     observations, lengths = arrays["observations"], arrays["lengths"]
     if tuple(observations.shape[1:]) != expected_shape or tuple(metadata["state_shape"]) != expected_shape:
         raise DemoFileError(

@@ -1,0 +1,122 @@
+"""The goal proximity function: labels, ensemble, losses (Eqs. 1, 2, 6) and the reward (Eq. 5).
+
+Introduced in ``notebooks/02_offline_proximity.ipynb`` (labels, Eq. 1, the ensemble) and
+``notebooks/03_online_training.ipynb`` (Eq. 2, the reward, the online update).
+
+Paper: Lee, Szot, Sun, Lim, NeurIPS 2021, Section 3 and Algorithm 1.
+
+- Labels: expert state s_t of a trajectory ending at T gets y_t = delta^(T - t) (``kind="exp"``,
+  delta = 0.95) or 1 - (T - t) / H (``kind="linear"``, floored at 0).
+- Eq. 1 (offline): mean over expert states of (f(s_t) - y_t)^2.
+- Eq. 2 (online): Eq. 1 + mean over agent states of f(s)^2 -- agent states are pushed to 0.
+- Eq. 5 (reward): R(s, s') = clip(fbar(s'), 0, 1) - clip(fbar(s), 0, 1) - lambda * U(s'), with
+  fbar the ensemble mean and U the members' standard deviation.
+- Eq. 6 (ranking ablation): cross-entropy that ranks later expert states above earlier ones and
+  expert states above agent states.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from goalprox_tutorial.demos import Demonstrations
+from goalprox_tutorial.networks import EnsembleNetwork
+
+
+def proximity_labels(
+    length: int, delta: float = 0.95, kind: str = "exp", horizon: int | None = None
+) -> np.ndarray:
+    """Proximity labels of the T + 1 states of a trajectory with ``length`` = T transitions.
+
+    Returns float32 (T + 1,), the final (goal) state labelled 1.0. ``kind="exp"``:
+    delta^(T - t). ``kind="linear"``: 1 - (T - t) / horizon, floored at 0 (needs ``horizon``,
+    the episode length H; Table 3's "1/H" decrement).
+    """
+    steps_to_goal = length - np.arange(length + 1)
+    if kind == "exp":
+        if not 0.0 < delta <= 1.0:
+            raise ValueError(f"delta must be in (0, 1], got {delta}")
+        return (delta**steps_to_goal).astype(np.float32)
+    if kind == "linear":
+        if horizon is None or horizon < 1:
+            raise ValueError(f"linear labels need the episode horizon H >= 1, got {horizon}")
+        return np.maximum(1.0 - steps_to_goal / horizon, 0.0).astype(np.float32)
+    raise ValueError(f"unknown label kind {kind!r}; expected 'exp' or 'linear'")
+
+
+def expert_states_and_labels(
+    demos: Demonstrations, delta: float = 0.95, kind: str = "exp", horizon: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """All demonstration states stacked, (sum_i (T_i + 1), *state_shape), and their labels."""
+    states = np.concatenate(demos.observations)
+    labels = np.concatenate([proximity_labels(int(t), delta, kind, horizon) for t in demos.lengths])
+    return states, labels
+
+
+class ProximityEnsemble(nn.Module):
+    """f_phi: ``members`` proximity networks, all evaluated in one pass. (B, *state) -> (M, B).
+
+    Linear outputs (no sigmoid): the mean is clipped to [0, 1] only inside the reward.
+    """
+
+    def __init__(self, state_shape: tuple[int, ...], members: int = 5, encoder: str = "spatial") -> None:
+        super().__init__()
+        grid = len(state_shape) == 3
+        self.net = EnsembleNetwork(
+            state_shape, members, hidden=(64,) if grid else (64, 64), encoder=encoder,
+            activation=nn.ReLU if grid else nn.Tanh,
+        )
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        return self.net(states)
+
+
+def offline_loss(predictions: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Eq. 1: mean squared error to the labels, summed over members. predictions (M, B), labels (B,)."""
+    return ((predictions - labels) ** 2).mean(dim=1).sum()
+
+
+def online_loss(
+    expert_predictions: torch.Tensor, expert_labels: torch.Tensor, agent_predictions: torch.Tensor
+) -> torch.Tensor:
+    """Eq. 2: Eq. 1 on expert states plus agent states regressed to 0, summed over members.
+
+    expert_predictions (M, B_e), expert_labels (B_e,), agent_predictions (M, B_a).
+    """
+    return offline_loss(expert_predictions, expert_labels) + (agent_predictions**2).mean(dim=1).sum()
+
+
+def ranking_loss(
+    earlier: torch.Tensor, later: torch.Tensor, expert: torch.Tensor, agent: torch.Tensor
+) -> torch.Tensor:
+    """Eq. 6: cross-entropy ranking later expert states above earlier ones (``earlier``, ``later``:
+    predictions (M, B) on pairs from the same trajectory) and expert states above agent states
+    (``expert``, ``agent``: (M, B)). Needs no delta."""
+    within = F.softplus(earlier - later).mean(dim=1)  # -log sigmoid(f(later) - f(earlier))
+    versus_agent = F.softplus(agent - expert).mean(dim=1)
+    return (within + versus_agent).sum()
+
+
+def proximity_rewards(
+    mean_now: torch.Tensor, mean_next: torch.Tensor, std_next: torch.Tensor, uncertainty_coef: float
+) -> torch.Tensor:
+    """Eq. 5: clip(fbar(s'), 0, 1) - clip(fbar(s), 0, 1) - lambda * U(s'); any matching shapes."""
+    return mean_next.clamp(0, 1) - mean_now.clamp(0, 1) - uncertainty_coef * std_next
+
+
+@dataclass(frozen=True)
+class EnsembleStats:
+    """Mean fbar and standard deviation U of the members' predictions, each (B,)."""
+
+    mean: torch.Tensor
+    std: torch.Tensor
+
+
+def ensemble_stats(predictions: torch.Tensor) -> EnsembleStats:
+    """fbar and U from member predictions (M, B). U is the (population) std of the raw outputs."""
+    return EnsembleStats(predictions.mean(dim=0), predictions.std(dim=0, unbiased=False))

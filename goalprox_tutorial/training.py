@@ -1,0 +1,482 @@
+"""Algorithm 1 of the paper as one training routine, for every reward source.
+
+Introduced in ``notebooks/03_online_training.ipynb``.
+
+    pretrain the reward source offline (goal proximity: Eq. 1 on the demonstrations)
+    repeat:
+        roll out the policy in the batched environment        -> ``collect_rollout``
+        reward every transition                                -> ``RewardSource.rewards``
+        update the policy with PPO                             -> ``ppo.ppo_update``
+        update the reward source from expert and agent states  -> ``RewardSource.update``
+
+The reward source is the only thing that differs between goal proximity and the adversarial
+baselines, so ``train`` is written once. ``TrainConfig`` holds every setting; ``TrainConfig.paper``
+gives Tables 2-3, ``TrainConfig.fast`` a few-minute version for notebooks and tests.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import io
+import json
+import os
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from goalprox_tutorial.demos import Demonstrations, load_demos
+from goalprox_tutorial.evaluation import goal_completion
+from goalprox_tutorial.ppo import ActorCritic, PPOConfig, RunningMeanStd, compute_gae, ppo_update
+from goalprox_tutorial.proximity import (
+    ProximityEnsemble,
+    ensemble_stats,
+    expert_states_and_labels,
+    offline_loss,
+    online_loss,
+    proximity_rewards,
+)
+from goalprox_tutorial.tasks import get_task, make_env
+from goalprox_tutorial.tasks.navigation import validate_coverage
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+METHODS = ("goalprox",)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Every setting of a training run. Defaults: NAVIGATION, Tables 2 and 3 of the paper."""
+
+    # what to learn
+    task: str = "navigation"
+    method: str = "goalprox"
+    coverage: float = 0.25  # of the demonstrations; training and evaluation always use 1.0
+    demos: str = ""  # demonstration directory; "" = data/demos/<task>_cov<coverage>
+    seed: int = 0
+    total_steps: int = 2_000_000  # environment steps
+    max_steps: int = 50  # episode length (Table 1; the authors' code used 100)
+    # rollouts (Table 2: 4,096 transitions per update)
+    num_envs: int = 32
+    num_steps: int = 128
+    # policy (Table 2, appendix F.2)
+    encoder: str = "spatial"  # "spatial" = the authors' CNN (7x7x64), "strided" = F.2 as written
+    shared_encoder: bool = True
+    normalize_obs: bool = False  # Table 2: off for NAVIGATION
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    # goal proximity (Table 3)
+    ensemble_size: int = 5
+    proximity_encoder: str = "spatial"
+    proximity_lr: float = 1e-3
+    proximity_batch_size: int = 32
+    pretrain_epochs: int = 5
+    online_samples: int = 128  # expert and agent states per online update (authors' code)
+    agent_buffer_size: int = 4096
+    delta: float = 0.95
+    label_kind: str = "exp"  # "exp" or "linear"
+    uncertainty_coef: float = 0.01  # lambda; 0.001 for FETCH
+    normalize_rewards: bool = True  # by the running std of the discounted return (F.3)
+    # evaluation
+    eval_interval: int = 10  # policy updates between evaluations
+    eval_episodes: int = 200
+    # compute
+    precision: str = "fp32"  # "bf16" runs the networks under bfloat16 autocast (fast on AMX CPUs)
+    torch_threads: int = 0  # 0 = one per CPU core
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> TrainConfig:
+        """Tables 2-3 for NAVIGATION (the defaults), with ``overrides``."""
+        return cls(**overrides)
+
+    @classmethod
+    def fast(cls, **overrides: Any) -> TrainConfig:
+        """A few minutes on 2 CPU cores: fewer steps, smaller evaluations."""
+        settings = {"total_steps": 150_000, "eval_interval": 6, "eval_episodes": 100} | overrides
+        return cls(**settings)
+
+    def demos_path(self) -> Path:
+        if self.demos:
+            return Path(self.demos)
+        return PACKAGE_ROOT / "data" / "demos" / f"{self.task}_cov{self.coverage}"
+
+    def validate(self) -> None:
+        get_task(self.task)
+        validate_coverage(self.coverage)
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; expected one of {list(METHODS)}")
+        if self.precision not in ("fp32", "bf16"):
+            raise ValueError(f"precision must be 'fp32' or 'bf16', got {self.precision!r}")
+        if self.total_steps < self.num_envs * self.num_steps:
+            raise ValueError(
+                f"total_steps={self.total_steps} is less than one rollout "
+                f"({self.num_envs} envs x {self.num_steps} steps)"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# --- rollouts ---------------------------------------------------------------------------------
+
+
+@dataclass
+class Rollout:
+    """``num_steps`` transitions of ``num_envs`` environments, time-major.
+
+    states (T, N, *state) are the states the policy acted in. The true next state of step t is
+    ``states[t + 1]``, except where the episode ended (``dones[t]``): there it is the final
+    observation, ``final_states[k]`` for ``final_index[k] = (t, n)``; after the last step it is
+    ``last_states`` (N, *state).
+    """
+
+    states: torch.Tensor
+    actions: torch.Tensor  # (T, N)
+    log_probs: torch.Tensor  # (T, N)
+    terminated: torch.Tensor  # (T, N) bool: goal reached
+    truncated: torch.Tensor  # (T, N) bool: time limit
+    final_states: torch.Tensor  # (D, *state)
+    final_index: torch.Tensor  # (D, 2) long
+    last_states: torch.Tensor  # (N, *state)
+
+    @property
+    def dones(self) -> torch.Tensor:
+        return self.terminated | self.truncated
+
+    def all_states(self) -> torch.Tensor:
+        """Every state the rollout touched, (T*N + N + D, *state): what ``evaluate_states`` scores."""
+        return torch.cat([self.states.flatten(0, 1), self.last_states, self.final_states])
+
+
+@torch.no_grad()
+def collect_rollout(env: Any, model: ActorCritic, obs: np.ndarray, num_steps: int) -> tuple[Rollout, np.ndarray]:
+    """Play ``num_steps`` steps of the stochastic policy in every copy of ``env`` from ``obs``.
+
+    Returns the rollout and the observation to continue from.
+    """
+    states, actions, log_probs, terminated, truncated = [], [], [], [], []
+    finals, final_index = [], []
+    for t in range(num_steps):
+        obs_tensor = torch.as_tensor(obs)
+        action, log_prob = model.act(obs_tensor)
+        obs, _, term, trunc, info = env.step(action.numpy())
+        states.append(obs_tensor)
+        actions.append(action)
+        log_probs.append(log_prob)
+        terminated.append(torch.as_tensor(term))
+        truncated.append(torch.as_tensor(trunc))
+        if "_final_obs" in info:
+            ended = np.flatnonzero(info["_final_obs"])
+            finals.append(torch.as_tensor(info["final_obs"][ended]))
+            final_index.append(torch.as_tensor(np.stack([np.full(len(ended), t), ended], axis=1)))
+    state_shape = obs.shape[1:]
+    rollout = Rollout(
+        states=torch.stack(states),
+        actions=torch.stack(actions),
+        log_probs=torch.stack(log_probs),
+        terminated=torch.stack(terminated),
+        truncated=torch.stack(truncated),
+        final_states=torch.cat(finals) if finals else torch.zeros((0, *state_shape), dtype=torch.as_tensor(obs).dtype),
+        final_index=torch.cat(final_index) if final_index else torch.zeros((0, 2), dtype=torch.long),
+        last_states=torch.as_tensor(obs),
+    )
+    return rollout, obs
+
+
+@torch.no_grad()
+def evaluate_states(
+    fn: Callable[[torch.Tensor], torch.Tensor], rollout: Rollout, chunk: int = 256
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``fn`` on s_t and on the true s_{t+1} of every transition, in one batched sweep.
+
+    ``fn`` maps states (B, *state) to (..., B) (e.g. V: (B,), the ensemble: (M, B)). Returns
+    ``now`` and ``next``, each (..., T, N). Each state is scored once, in cache-sized chunks.
+    """
+    states = rollout.all_states()
+    scores = torch.cat([fn(states[i : i + chunk]).float() for i in range(0, len(states), chunk)], dim=-1)
+    steps, envs = rollout.actions.shape
+    now = scores[..., : steps * envs].reshape(*scores.shape[:-1], steps, envs)
+    following = torch.empty_like(now)
+    following[..., :-1, :] = now[..., 1:, :]
+    following[..., -1, :] = scores[..., steps * envs : steps * envs + envs]
+    t, n = rollout.final_index[:, 0], rollout.final_index[:, 1]
+    following[..., t, n] = scores[..., steps * envs + envs :]
+    return now, following
+
+
+# --- reward sources ---------------------------------------------------------------------------
+
+
+class RewardSource:
+    """What Algorithm 1 needs from a reward: offline pretraining, rewards for a rollout, and an
+    online update from expert and agent states. Goal proximity and each discriminator baseline
+    implement these three methods; the training loop never looks inside."""
+
+    def pretrain(self, progress: bool = False) -> dict[str, float]:
+        return {}
+
+    def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
+        """Rewards (T, N) for every transition, and statistics to log."""
+        raise NotImplementedError
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+
+class GoalProximityReward(RewardSource):
+    """The paper's reward source: a goal proximity ensemble trained on Eq. 1, then Eq. 2, giving
+    the reward of Eq. 5.
+
+    Agent states enter a FIFO buffer (``agent_buffer_size``); every agent state is labelled 0.
+    Only states the agent acted in are added (not the final goal state of a successful episode,
+    which the expert labels say is proximity 1).
+    """
+
+    def __init__(self, demos: Demonstrations, config: TrainConfig, generator: torch.Generator) -> None:
+        self.config = config
+        self.generator = generator
+        states, labels = expert_states_and_labels(
+            demos.without_actions(), config.delta, config.label_kind, horizon=config.max_steps
+        )
+        self.expert_states = torch.as_tensor(states)
+        self.expert_labels = torch.as_tensor(labels)
+        self.ensemble = ProximityEnsemble(demos.state_shape, config.ensemble_size, config.proximity_encoder)
+        self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.proximity_lr)
+        self.agent_buffer: deque[torch.Tensor] = deque()
+        self.agent_buffer_count = 0
+
+    def pretrain(self, progress: bool = False) -> dict[str, float]:
+        """Eq. 1 for ``pretrain_epochs`` epochs over the expert states."""
+        size, batch = len(self.expert_states), self.config.proximity_batch_size
+        losses = []
+        epochs = range(self.config.pretrain_epochs)
+        for _ in tqdm(epochs, desc="offline proximity pretraining", disable=not progress, leave=False):
+            order = torch.randperm(size, generator=self.generator)
+            for start in range(0, size, batch):
+                idx = order[start : start + batch]
+                loss = offline_loss(self.ensemble(self.expert_states[idx]).float(), self.expert_labels[idx])
+                self._step(loss)
+                losses.append(loss.item())
+        return {"proximity/pretrain_loss": float(np.mean(losses[-max(1, size // batch):]))}
+
+    def _step(self, loss: torch.Tensor) -> None:
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+
+    def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
+        """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}."""
+        now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N)
+        stats_now, stats_next = ensemble_stats(now), ensemble_stats(following)
+        rewards = proximity_rewards(stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef)
+        return rewards, {
+            "proximity/mean": stats_now.mean.mean().item(),
+            "proximity/uncertainty": stats_next.std.mean().item(),
+        }
+
+    def _sample_agent_states(self, count: int) -> torch.Tensor:
+        pool = torch.cat(list(self.agent_buffer))
+        return pool[torch.randint(len(pool), (count,), generator=self.generator)]
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches."""
+        self.agent_buffer.append(rollout.states.flatten(0, 1))
+        self.agent_buffer_count += len(self.agent_buffer[-1])
+        while self.agent_buffer_count - len(self.agent_buffer[0]) >= self.config.agent_buffer_size:
+            self.agent_buffer_count -= len(self.agent_buffer.popleft())
+        count, batch = self.config.online_samples, self.config.proximity_batch_size
+        expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
+        agent_states = self._sample_agent_states(count)
+        losses, expert_means, agent_means = [], [], []
+        for start in range(0, count, batch):
+            e = expert_idx[start : start + batch]
+            expert_pred = self.ensemble(self.expert_states[e]).float()
+            agent_pred = self.ensemble(agent_states[start : start + batch]).float()
+            loss = online_loss(expert_pred, self.expert_labels[e], agent_pred)
+            self._step(loss)
+            losses.append(loss.item())
+            expert_means.append(expert_pred.mean().item())
+            agent_means.append(agent_pred.mean().item())
+        return {
+            "proximity/loss": float(np.mean(losses)),
+            "proximity/expert_prediction": float(np.mean(expert_means)),
+            "proximity/agent_prediction": float(np.mean(agent_means)),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"ensemble": self.ensemble.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+
+def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: torch.Generator) -> RewardSource:
+    if config.method == "goalprox":
+        return GoalProximityReward(demos, config, generator)
+    raise ValueError(f"unknown method {config.method!r}; expected one of {list(METHODS)}")
+
+
+class ReturnNormalizer:
+    """Divide rewards by the running std of each environment's discounted return (F.3).
+
+    Per environment G <- gamma * G + r (reset to 0 after an episode ends); rewards are divided by
+    sqrt(Var[G] + 1e-8), with no mean subtracted, so the sign of a reward is kept.
+    """
+
+    def __init__(self, num_envs: int, gamma: float) -> None:
+        self.gamma = gamma
+        self.returns = torch.zeros(num_envs, dtype=torch.float64)
+        self.rms = RunningMeanStd(())
+
+    def __call__(self, rewards: torch.Tensor, dones: torch.Tensor) -> torch.Tensor:
+        """rewards, dones: (T, N). Returns normalised rewards (T, N)."""
+        for t in range(len(rewards)):  # over time; vectorised over environments
+            self.returns = self.returns * self.gamma + rewards[t].double()
+            self.rms.update(self.returns)
+            self.returns[dones[t]] = 0.0
+        return (rewards / torch.sqrt(self.rms.var.float() + 1e-8)).float()
+
+
+# --- the training loop ------------------------------------------------------------------------
+
+
+@dataclass
+class TrainResult:
+    model: ActorCritic
+    reward_source: RewardSource
+    metrics: list[dict[str, float]]
+    config: TrainConfig
+
+    @property
+    def final_goal_completion(self) -> float:
+        return self.metrics[-1]["goal_completion"]
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
+    columns = list(dict.fromkeys(key for row in metrics for key in row))
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(metrics)
+    _atomic_write_text(path, buffer.getvalue())
+
+
+def train(
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+    on_evaluation: Callable[[dict[str, float]], None] | None = None,
+) -> TrainResult:
+    """Algorithm 1. Writes ``metrics.csv``, ``config.json``, ``final.json`` and ``checkpoint.pt``
+    into ``out_dir`` if given (``experiments.write_provenance`` adds the provenance)."""
+    # config -> seed
+    config.validate()
+    threads = config.torch_threads or os.cpu_count() or 1
+    torch.set_num_threads(threads)
+    torch.manual_seed(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    # No weight cache: parameters change inside the autocast region (optimiser steps), and a
+    # cached bfloat16 copy would silently keep the old weights.
+    autocast = (
+        torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
+        if config.precision == "bf16" else contextlib.nullcontext()
+    )
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        _atomic_write_text(out / "config.json", json.dumps(config.to_dict(), indent=2) + "\n")
+
+    # env -> networks -> reward source -> optimisers
+    spec = get_task(config.task)
+    env_params = {"max_steps": config.max_steps, "coverage": 1.0}
+    env = make_env(config.task, num_envs=config.num_envs, **env_params)
+    obs, _ = env.reset(seed=config.seed * 10_000)
+    demos = load_demos(config.demos_path(), task=config.task)
+    model = ActorCritic(
+        spec.state_shape, env.single_action_space, config.encoder, config.shared_encoder, config.normalize_obs
+    )
+    reward_source = make_reward_source(config, demos, generator)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5)
+    normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else None
+
+    steps_per_update = config.num_envs * config.num_steps
+    num_updates = config.total_steps // steps_per_update
+    metrics: list[dict[str, float]] = []
+    start_time = time.perf_counter()
+
+    def evaluate(update: int, logs: dict[str, float]) -> None:
+        with autocast:
+            stochastic = goal_completion(model, config.task, env_params, config.eval_episodes, False, config.seed)
+            greedy = goal_completion(model, config.task, env_params, config.eval_episodes, True, config.seed)
+        row = {
+            "env_steps": update * steps_per_update,
+            "wall_time_s": round(time.perf_counter() - start_time, 2),
+            "goal_completion": stochastic,
+            "goal_completion_deterministic": greedy,
+            **logs,
+        }
+        metrics.append(row)
+        if out is not None:
+            _write_metrics(out / "metrics.csv", metrics)
+        if on_evaluation is not None:
+            on_evaluation(row)
+
+    with autocast:
+        pretrain_logs = reward_source.pretrain(progress=progress)
+    evaluate(0, pretrain_logs)
+    bar = tqdm(total=num_updates * steps_per_update, desc=f"{config.method} {config.task}", unit="step",
+               unit_scale=True, disable=not progress)
+    logs: dict[str, float] = {}
+    for update in range(1, num_updates + 1):
+        if config.ppo.anneal_lr:
+            optimizer.param_groups[0]["lr"] = config.ppo.learning_rate * (1 - (update - 1) / num_updates)
+        with autocast:
+            # roll out -> reward -> PPO update -> reward-source update
+            rollout, obs = collect_rollout(env, model, obs, config.num_steps)
+            if config.normalize_obs:
+                model.obs_rms.update(rollout.states.flatten(0, 1).float())
+            raw_rewards, reward_logs = reward_source.rewards(rollout)
+            rewards = normalizer(raw_rewards, rollout.dones) if normalizer is not None else raw_rewards
+            values, next_values = evaluate_states(model.value, rollout)
+            advantages, returns = compute_gae(
+                rewards, values, next_values, rollout.terminated, rollout.dones,
+                config.ppo.gamma, config.ppo.gae_lambda,
+            )
+            batch = {
+                "states": rollout.states.flatten(0, 1), "actions": rollout.actions.flatten(0, 1),
+                "log_probs": rollout.log_probs.flatten(0, 1), "advantages": advantages.flatten(),
+                "returns": returns.flatten(), "values": values.flatten(),
+            }
+            ppo_logs = ppo_update(model, optimizer, batch, config.ppo, generator)
+            source_logs = reward_source.update(rollout)
+        episodes = int(rollout.dones.sum())
+        logs = {
+            "train/success_rate": float(rollout.terminated.sum()) / max(episodes, 1),
+            "train/episodes": episodes,
+            "reward/raw_mean": raw_rewards.mean().item(),
+            **reward_logs, **ppo_logs, **source_logs,
+        }
+        bar.update(steps_per_update)
+        if update % config.eval_interval == 0 or update == num_updates:
+            evaluate(update, logs)
+            bar.set_postfix(goal_completion=f"{metrics[-1]['goal_completion']:.2f}")
+    bar.close()
+
+    result = TrainResult(model, reward_source, metrics, config)
+    if out is not None:
+        torch.save(
+            {"policy": model.state_dict(), "reward_source": reward_source.state_dict(), "config": config.to_dict()},
+            out / "checkpoint.pt",
+        )
+    return result

@@ -1,0 +1,49 @@
+"""Notebooks are committed clean: no code-cell outputs and no execution counts.
+
+(Their outputs are produced when they run, e.g. with ``pytest --nbval-lax notebooks``.)
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from helpers import REPO_ROOT
+
+NOTEBOOKS = sorted((REPO_ROOT / "notebooks").glob("*.ipynb"))
+
+
+def _check_clean(path):
+    notebook = json.loads(path.read_text(encoding="utf-8"))
+    assert notebook.get("nbformat") == 4, f"{path.name}: not an nbformat 4 notebook"
+    dirty = []
+    for index, cell in enumerate(notebook["cells"]):
+        if cell.get("cell_type") != "code":
+            continue
+        if cell.get("outputs"):
+            dirty.append(f"cell {index} has {len(cell['outputs'])} output(s)")
+        if cell.get("execution_count") is not None:
+            dirty.append(f"cell {index} has execution_count {cell['execution_count']}")
+    assert not dirty, f"{path.name} is not clean (clear all outputs before committing): " + "; ".join(dirty)
+
+
+@pytest.mark.skipif(not NOTEBOOKS, reason="no notebooks/*.ipynb yet")
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+def test_notebook_is_committed_clean(path):
+    _check_clean(path)
+
+
+def test_the_clean_check_catches_outputs_and_counts(tmp_path):
+    """The check itself: a notebook with an output or an execution count fails it."""
+    code = {"cell_type": "code", "metadata": {}, "source": "1 + 1", "outputs": [], "execution_count": None}
+    base = {"nbformat": 4, "nbformat_minor": 5, "metadata": {}, "cells": [code]}
+    clean = tmp_path / "clean.ipynb"
+    clean.write_text(json.dumps(base))
+    _check_clean(clean)
+    output = {"output_type": "execute_result", "data": {"text/plain": "2"}, "metadata": {}, "execution_count": 1}
+    for change in ({"outputs": [output]}, {"execution_count": 3}):
+        dirty = tmp_path / "dirty.ipynb"
+        dirty.write_text(json.dumps({**base, "cells": [{**code, **change}]}))
+        with pytest.raises(AssertionError, match="not clean"):
+            _check_clean(dirty)
