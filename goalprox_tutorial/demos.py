@@ -19,16 +19,14 @@ import hashlib
 import io
 import json
 import os
-import platform
-import tempfile
 import zipfile
 from dataclasses import dataclass, field, replace
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from goalprox_tutorial.artifacts import atomic_write, versions
 from goalprox_tutorial.experts import bfs_expert_actions, shortest_distances
 from goalprox_tutorial.tasks import get_task, make_env
 
@@ -36,7 +34,6 @@ FORMAT = "goalprox_tutorial.demos/1"
 ARRAYS_FILE = "demos.npz"
 METADATA_FILE = "metadata.json"
 _REQUIRED_METADATA = ("task", "params", "state_shape", "num_demos", "sha256")
-_VERSIONED_PACKAGES = ("goalprox_tutorial", "numpy", "gymnasium", "gymnasium-robotics", "mujoco", "torch")
 
 
 class DemoFileError(ValueError):
@@ -157,29 +154,6 @@ def arrays_sha256(arrays: dict[str, np.ndarray]) -> str:
     return digest.hexdigest()
 
 
-def _versions() -> dict[str, str]:
-    versions = {"python": platform.python_version()}
-    for package in _VERSIONED_PACKAGES:
-        try:
-            versions[package] = importlib_metadata.version(package)
-        except importlib_metadata.PackageNotFoundError:
-            versions[package] = "not installed"
-    return versions
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and a rename, so a crash leaves no half file."""
-    handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(handle, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     """A compressed .npz archive, byte-for-byte reproducible (fixed timestamps, fixed order)."""
     buffer = io.BytesIO()
@@ -206,11 +180,11 @@ def save_demos(demos: Demonstrations, directory: str | os.PathLike) -> Path:
         "num_transitions": demos.num_transitions,
         "has_actions": demos.actions is not None,
         "sha256": arrays_sha256(arrays),
-        "versions": _versions(),
+        "versions": versions(),
     }
     # Arrays first: metadata carries their hash, so a crash in between is detected on load.
-    _atomic_write(directory / ARRAYS_FILE, _npz_bytes(arrays))
-    _atomic_write(directory / METADATA_FILE, (json.dumps(metadata, indent=2) + "\n").encode())
+    atomic_write(directory / ARRAYS_FILE, _npz_bytes(arrays))
+    atomic_write(directory / METADATA_FILE, (json.dumps(metadata, indent=2) + "\n").encode())
     return directory
 
 

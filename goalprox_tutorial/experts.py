@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from goalprox_tutorial.tasks.navigation import ACTION_DELTAS, NUM_ACTIONS
+from goalprox_tutorial.tasks.navigation import ACTION_DELTAS, AGENT, GOAL, NUM_ACTIONS, WALL, channel_cells
 
 UNREACHABLE = -1
 
@@ -60,3 +60,13 @@ def bfs_expert_actions(
     else:
         scores = np.broadcast_to(1.0 - np.arange(NUM_ACTIONS) / NUM_ACTIONS, (n, NUM_ACTIONS))
     return np.where(optimal, scores, -1.0).argmax(axis=1)
+
+
+def distances_from_states(states: np.ndarray) -> np.ndarray:
+    """Shortest distance from the agent to the goal, read off one-hot NAVIGATION states.
+
+    states: (B, 19, 19, 4). Returns (B,) int64. Used by the ``bfs-oracle`` control reward.
+    """
+    walls = states[..., WALL].astype(bool)
+    goal, agent = channel_cells(states, GOAL), channel_cells(states, AGENT)
+    return shortest_distances(walls, goal)[np.arange(len(states)), agent[:, 0], agent[:, 1]]

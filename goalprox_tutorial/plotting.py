@@ -74,3 +74,45 @@ def plot_coverage(
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), frameon=False)
     _style_grid(ax, title or f"coverage {coverage:.0%}: {len(allowed)} of {len(ROOM_CELLS)} cells")
     return ax
+
+
+def plot_grid_values(
+    values: np.ndarray, cells: np.ndarray, walls: np.ndarray, goal: np.ndarray | None = None,
+    ax: Axes | None = None, title: str | None = None, cmap: str = "viridis",
+    vmin: float | None = None, vmax: float | None = None,
+) -> Axes:
+    """Heatmap of ``values`` (K,) at grid ``cells`` (K, 2), walls (19, 19) in grey, goal as a star."""
+    ax = _axes(ax)
+    grid = np.full(walls.shape, np.nan)
+    grid[cells[:, 0], cells[:, 1]] = values
+    ax.imshow(np.where(walls, 90, 255)[..., None].repeat(3, -1).astype(np.uint8))
+    image = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, vmin=vmin, vmax=vmax)
+    if goal is not None:
+        ax.plot(goal[1], goal[0], "*", color="white", ms=13, mec="k")
+    plt.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
+    _style_grid(ax, title)
+    return ax
+
+
+def plot_curves(
+    runs: dict[str, list[dict[str, float]]], key: str = "goal_completion", ax: Axes | None = None,
+    title: str | None = None,
+) -> Axes:
+    """``key`` against environment steps; ``runs`` maps a label to a list of runs' metric rows
+    (each run a list of dicts). Several runs under one label are drawn as mean +- std."""
+    ax = ax if ax is not None else plt.subplots(figsize=(6, 4))[1]
+    for label, label_runs in runs.items():
+        steps = np.array([row["env_steps"] for row in label_runs[0]], dtype=float)
+        length = min(len(run) for run in label_runs)
+        values = np.array([[float(row[key]) for row in run[:length]] for run in label_runs])
+        mean, std = values.mean(0), values.std(0)
+        (line,) = ax.plot(steps[:length], mean, label=f"{label} ({len(label_runs)} seed{'s' * (len(label_runs) > 1)})")
+        if len(label_runs) > 1:
+            ax.fill_between(steps[:length], mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(key.replace("_", " "))
+    ax.legend()
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    return ax

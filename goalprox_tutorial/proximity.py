@@ -120,3 +120,22 @@ class EnsembleStats:
 def ensemble_stats(predictions: torch.Tensor) -> EnsembleStats:
     """fbar and U from member predictions (M, B). U is the (population) std of the raw outputs."""
     return EnsembleStats(predictions.mean(dim=0), predictions.std(dim=0, unbiased=False))
+
+
+def pretrain_offline(
+    ensemble: ProximityEnsemble, optimizer: torch.optim.Optimizer, states: torch.Tensor,
+    labels: torch.Tensor, epochs: int, batch_size: int, generator: torch.Generator,
+) -> list[float]:
+    """Offline pretraining (Algorithm 1, first stage): Eq. 1 for ``epochs`` passes over the
+    expert ``states`` (N, *state) with their ``labels`` (N,). Returns the loss of every step."""
+    losses = []
+    for _ in range(epochs):
+        order = torch.randperm(len(states), generator=generator)
+        for start in range(0, len(states), batch_size):
+            idx = order[start : start + batch_size]
+            loss = offline_loss(ensemble(states[idx]).float(), labels[idx])
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            losses.append(loss.item())
+    return losses

@@ -32,22 +32,24 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from goalprox_tutorial.artifacts import atomic_write, provenance
 from goalprox_tutorial.demos import Demonstrations, load_demos
 from goalprox_tutorial.evaluation import goal_completion
+from goalprox_tutorial.experts import distances_from_states
 from goalprox_tutorial.ppo import ActorCritic, PPOConfig, RunningMeanStd, compute_gae, ppo_update
 from goalprox_tutorial.proximity import (
     ProximityEnsemble,
     ensemble_stats,
     expert_states_and_labels,
-    offline_loss,
     online_loss,
+    pretrain_offline,
     proximity_rewards,
 )
 from goalprox_tutorial.tasks import get_task, make_env
 from goalprox_tutorial.tasks.navigation import validate_coverage
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
-METHODS = ("goalprox",)
+METHODS = ("goalprox", "bfs-oracle")
 
 
 @dataclass(frozen=True)
@@ -217,7 +219,7 @@ class RewardSource:
     online update from expert and agent states. Goal proximity and each discriminator baseline
     implement these three methods; the training loop never looks inside."""
 
-    def pretrain(self, progress: bool = False) -> dict[str, float]:
+    def pretrain(self) -> dict[str, float]:
         return {}
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
@@ -253,19 +255,14 @@ class GoalProximityReward(RewardSource):
         self.agent_buffer: deque[torch.Tensor] = deque()
         self.agent_buffer_count = 0
 
-    def pretrain(self, progress: bool = False) -> dict[str, float]:
+    def pretrain(self) -> dict[str, float]:
         """Eq. 1 for ``pretrain_epochs`` epochs over the expert states."""
-        size, batch = len(self.expert_states), self.config.proximity_batch_size
-        losses = []
-        epochs = range(self.config.pretrain_epochs)
-        for _ in tqdm(epochs, desc="offline proximity pretraining", disable=not progress, leave=False):
-            order = torch.randperm(size, generator=self.generator)
-            for start in range(0, size, batch):
-                idx = order[start : start + batch]
-                loss = offline_loss(self.ensemble(self.expert_states[idx]).float(), self.expert_labels[idx])
-                self._step(loss)
-                losses.append(loss.item())
-        return {"proximity/pretrain_loss": float(np.mean(losses[-max(1, size // batch):]))}
+        losses = pretrain_offline(
+            self.ensemble, self.optimizer, self.expert_states, self.expert_labels,
+            self.config.pretrain_epochs, self.config.proximity_batch_size, self.generator,
+        )
+        steps_per_epoch = -(-len(self.expert_states) // self.config.proximity_batch_size)
+        return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
 
     def _step(self, loss: torch.Tensor) -> None:
         self.optimizer.zero_grad(set_to_none=True)
@@ -315,9 +312,22 @@ class GoalProximityReward(RewardSource):
         return {"ensemble": self.ensemble.state_dict(), "optimizer": self.optimizer.state_dict()}
 
 
+class BFSOracleReward(RewardSource):
+    """A control, not an imitation method: the decrease in true BFS distance to the goal,
+    (d(s) - d(s')) / 10, from the one-hot states. It tells how fast PPO and the network learn
+    NAVIGATION with a perfect dense reward -- a ceiling for any learned reward."""
+
+    def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
+        distance = lambda states: torch.as_tensor(distances_from_states(states.numpy())).float()  # noqa: E731
+        now, following = evaluate_states(distance, rollout)
+        return (now - following) / 10.0, {}
+
+
 def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: torch.Generator) -> RewardSource:
     if config.method == "goalprox":
         return GoalProximityReward(demos, config, generator)
+    if config.method == "bfs-oracle":
+        return BFSOracleReward()
     raise ValueError(f"unknown method {config.method!r}; expected one of {list(METHODS)}")
 
 
@@ -357,19 +367,13 @@ class TrainResult:
         return self.metrics[-1]["goal_completion"]
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
     columns = list(dict.fromkeys(key for row in metrics for key in row))
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns)
     writer.writeheader()
     writer.writerows(metrics)
-    _atomic_write_text(path, buffer.getvalue())
+    atomic_write(path, buffer.getvalue())
 
 
 def train(
@@ -377,9 +381,15 @@ def train(
     out_dir: str | os.PathLike | None = None,
     progress: bool = True,
     on_evaluation: Callable[[dict[str, float]], None] | None = None,
+    command: str = "goalprox_tutorial.training.train(...)",
 ) -> TrainResult:
-    """Algorithm 1. Writes ``metrics.csv``, ``config.json``, ``final.json`` and ``checkpoint.pt``
-    into ``out_dir`` if given (``experiments.write_provenance`` adds the provenance)."""
+    """Algorithm 1. With ``out_dir``, writes there (each file atomically)
+
+    - ``config.json`` at the start, ``metrics.csv`` after every evaluation;
+    - ``checkpoint.pt`` (state dicts: load with ``torch.load(..., weights_only=True)``) and
+      ``final.json`` (final goal completion, steps, wall-clock and provenance: ``command``,
+      seed, commit, date, machine, versions) at the end.
+    """
     # config -> seed
     config.validate()
     threads = config.torch_threads or os.cpu_count() or 1
@@ -395,7 +405,7 @@ def train(
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        _atomic_write_text(out / "config.json", json.dumps(config.to_dict(), indent=2) + "\n")
+        atomic_write(out / "config.json", json.dumps(config.to_dict(), indent=2) + "\n")
 
     # env -> networks -> reward source -> optimisers
     spec = get_task(config.task)
@@ -403,6 +413,11 @@ def train(
     env = make_env(config.task, num_envs=config.num_envs, **env_params)
     obs, _ = env.reset(seed=config.seed * 10_000)
     demos = load_demos(config.demos_path(), task=config.task)
+    if demos.metadata["params"].get("coverage") != config.coverage:
+        raise ValueError(
+            f"{config.demos_path()} holds demonstrations at coverage "
+            f"{demos.metadata['params'].get('coverage')}, expected {config.coverage}"
+        )
     model = ActorCritic(
         spec.state_shape, env.single_action_space, config.encoder, config.shared_encoder, config.normalize_obs
     )
@@ -433,7 +448,7 @@ def train(
             on_evaluation(row)
 
     with autocast:
-        pretrain_logs = reward_source.pretrain(progress=progress)
+        pretrain_logs = reward_source.pretrain()
     evaluate(0, pretrain_logs)
     bar = tqdm(total=num_updates * steps_per_update, desc=f"{config.method} {config.task}", unit="step",
                unit_scale=True, disable=not progress)
@@ -475,8 +490,34 @@ def train(
 
     result = TrainResult(model, reward_source, metrics, config)
     if out is not None:
+        buffer = io.BytesIO()
         torch.save(
             {"policy": model.state_dict(), "reward_source": reward_source.state_dict(), "config": config.to_dict()},
-            out / "checkpoint.pt",
+            buffer,
         )
+        atomic_write(out / "checkpoint.pt", buffer.getvalue())
+        atomic_write(out / "final.json", json.dumps(final_summary(result, command), indent=2) + "\n")
     return result
+
+
+def steps_to_reach(metrics: list[dict[str, float]], target: float) -> int | None:
+    """Environment steps of the first evaluation with goal completion >= ``target`` (or None)."""
+    return next((int(row["env_steps"]) for row in metrics if row["goal_completion"] >= target), None)
+
+
+def final_summary(result: TrainResult, command: str) -> dict[str, Any]:
+    """What ``final.json`` holds: the last evaluation, time to 95%, and provenance."""
+    last = result.metrics[-1]
+    return {
+        "task": result.config.task,
+        "method": result.config.method,
+        "coverage": result.config.coverage,
+        "seed": result.config.seed,
+        "goal_completion": last["goal_completion"],
+        "goal_completion_deterministic": last["goal_completion_deterministic"],
+        "env_steps": int(last["env_steps"]),
+        "wall_time_s": last["wall_time_s"],
+        "steps_to_95": steps_to_reach(result.metrics, 0.95),
+        "eval_episodes": result.config.eval_episodes,
+        **provenance(command),
+    }

@@ -367,3 +367,16 @@ def agent_cells(states: np.ndarray) -> np.ndarray:
 def goal_cells(states: np.ndarray) -> np.ndarray:
     """Goal (row, col) in each state: (..., 19, 19, 4) -> (..., 2)."""
     return channel_cells(states, GOAL)
+
+
+def states_for_every_agent_cell(walls: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The states of one layout with the agent placed on each room cell in turn.
+
+    walls: (19, 19) bool; goal: (2,). Returns states (256, 19, 19, 4) and the agent cells
+    (256, 2) -- the cell equal to the goal gives the final (goal-reached) state. For heatmaps.
+    """
+    count = NUM_ROOM_CELLS
+    states = render_states(
+        np.broadcast_to(walls, (count, *walls.shape)), ROOM_CELLS, np.broadcast_to(goal, (count, 2))
+    )
+    return states, ROOM_CELLS

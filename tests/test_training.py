@@ -1,0 +1,96 @@
+"""Algorithm 1 end to end on tiny budgets: files, determinism, checkpoints, the CLI."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from goalprox_tutorial.ppo import ActorCritic
+from goalprox_tutorial.training import Rollout, TrainConfig, evaluate_states, train
+
+TINY = dict(
+    total_steps=2 * 8 * 16, num_envs=8, num_steps=16, eval_interval=1, eval_episodes=8,
+    pretrain_epochs=1, encoder="strided", proximity_encoder="strided", torch_threads=1,
+)
+
+
+def test_evaluate_states_uses_the_true_next_state():
+    # 3 steps, 2 envs; states are numbers so we can follow them. Env 1 ends at t=1.
+    states = torch.tensor([[0.0, 10.0], [1.0, 11.0], [2.0, 12.0]])[..., None]
+    rollout = Rollout(
+        states=states, actions=torch.zeros(3, 2), log_probs=torch.zeros(3, 2),
+        terminated=torch.tensor([[False, False], [False, True], [False, False]]),
+        truncated=torch.zeros(3, 2, dtype=torch.bool),
+        final_states=torch.tensor([[99.0]]), final_index=torch.tensor([[1, 1]]),
+        last_states=torch.tensor([[3.0], [13.0]]),
+    )
+    now, following = evaluate_states(lambda s: s[:, 0], rollout, chunk=2)
+    np.testing.assert_array_equal(now, states[..., 0])
+    np.testing.assert_array_equal(following, [[1.0, 11.0], [2.0, 99.0], [3.0, 13.0]])
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_same_seed_gives_the_same_run(tmp_path):
+    first = train(TrainConfig(**TINY), tmp_path / "a", progress=False)
+    second = train(TrainConfig(**TINY), tmp_path / "b", progress=False)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]  # noqa: E731
+    assert strip(_rows(tmp_path / "a" / "metrics.csv")) == strip(_rows(tmp_path / "b" / "metrics.csv"))
+    assert len(first.metrics) == 3  # before training and after each of the 2 updates
+    other = train(TrainConfig(**{**TINY, "seed": 1}), tmp_path / "c", progress=False)
+    assert strip(other.metrics) != strip(second.metrics)
+
+
+def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
+    result = train(TrainConfig(**TINY), tmp_path, progress=False)
+    checkpoint = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    model = ActorCritic((19, 19, 4), gym.spaces.Discrete(4), encoder="strided")
+    model.load_state_dict(checkpoint["policy"])
+    states = torch.as_tensor(np.random.default_rng(0).integers(0, 2, size=(6, 19, 19, 4)), dtype=torch.uint8)
+    with torch.no_grad():
+        torch.testing.assert_close(model.distribution(states).logits, result.model.distribution(states).logits, rtol=0, atol=0)
+        torch.testing.assert_close(model.value(states), result.model.value(states), rtol=0, atol=0)
+    ensemble = result.reward_source.ensemble
+    assert checkpoint["reward_source"]["ensemble"].keys() == ensemble.state_dict().keys()
+
+
+def test_cli_train_writes_results_with_provenance(tmp_path):
+    flags = []
+    for key, value in TINY.items():
+        flags += [f"--{key.replace('_', '-')}", str(value)]
+    out = tmp_path / "run"
+    subprocess.run([sys.executable, "-m", "goalprox_tutorial", "train", "--task", "navigation",
+                    "--method", "goalprox", "--coverage", "0.25", "--seed", "0", *flags,
+                    "--out", str(out), "--quiet"], check=True, capture_output=True, text=True)
+    rows = _rows(out / "metrics.csv")
+    assert {"env_steps", "wall_time_s", "goal_completion", "losses/policy", "proximity/loss"} <= set(rows[-1])
+    final = json.loads((out / "final.json").read_text())
+    assert final["env_steps"] == 256 and 0.0 <= final["goal_completion"] <= 1.0
+    assert {"command", "seed", "commit", "date", "machine", "versions"} <= set(final)
+    assert "--seed 0" in final["command"]
+    assert json.loads((out / "config.json").read_text())["coverage"] == 0.25
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--task", "chess"], "unknown task"),
+    (["--method", "magic"], "unknown method"),
+    (["--coverage", "0"], "(0, 1]"),
+    (["--coverage", "0.3"], "no demonstration set"),
+])
+def test_cli_train_rejects_bad_input_clearly(tmp_path, flags, message):
+    done = subprocess.run([sys.executable, "-m", "goalprox_tutorial", "train", *flags, "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert done.returncode != 0 and message in done.stderr and "Traceback" not in done.stderr
+
+
+def test_demos_of_another_coverage_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="coverage"):
+        train(TrainConfig(**{**TINY, "coverage": 0.5, "demos": "data/demos/navigation_cov0.25"}), progress=False)
