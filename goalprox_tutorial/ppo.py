@@ -28,7 +28,9 @@ from goalprox_tutorial.networks import GridEncoder
 class PPOConfig:
     """PPO settings; defaults are Table 2's NAVIGATION column."""
 
-    learning_rate: float = 3e-4  # Table 2 (the authors' code used 1e-3)
+    # The authors' code used 1e-3; Table 2 says 3e-4, with which even a perfect dense reward
+    # (the bfs-oracle control) learned NAVIGATION several times slower here.
+    learning_rate: float = 1e-3
     anneal_lr: bool = True  # linear decay to 0 over training
     epochs: int = 4  # 4 (NAVIGATION), 10 (others)
     minibatches: int = 4  # 4 (NAVIGATION), 32 (others)

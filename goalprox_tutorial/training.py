@@ -380,10 +380,11 @@ def train(
     config: TrainConfig,
     out_dir: str | os.PathLike | None = None,
     progress: bool = True,
-    on_evaluation: Callable[[dict[str, float]], None] | None = None,
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
     command: str = "goalprox_tutorial.training.train(...)",
 ) -> TrainResult:
-    """Algorithm 1. With ``out_dir``, writes there (each file atomically)
+    """Algorithm 1. ``on_evaluation(row)`` is called with each evaluation's metrics; a true
+    return value stops training early. With ``out_dir``, writes there (each file atomically)
 
     - ``config.json`` at the start, ``metrics.csv`` after every evaluation;
     - ``checkpoint.pt`` (state dicts: load with ``torch.load(..., weights_only=True)``) and
@@ -430,7 +431,8 @@ def train(
     metrics: list[dict[str, float]] = []
     start_time = time.perf_counter()
 
-    def evaluate(update: int, logs: dict[str, float]) -> None:
+    def evaluate(update: int, logs: dict[str, float]) -> bool:
+        """Evaluate, log a row, and return True if ``on_evaluation`` asks to stop."""
         with autocast:
             stochastic = goal_completion(model, config.task, env_params, config.eval_episodes, False, config.seed)
             greedy = goal_completion(model, config.task, env_params, config.eval_episodes, True, config.seed)
@@ -444,8 +446,7 @@ def train(
         metrics.append(row)
         if out is not None:
             _write_metrics(out / "metrics.csv", metrics)
-        if on_evaluation is not None:
-            on_evaluation(row)
+        return on_evaluation is not None and bool(on_evaluation(row))
 
     with autocast:
         pretrain_logs = reward_source.pretrain()
@@ -484,8 +485,10 @@ def train(
         }
         bar.update(steps_per_update)
         if update % config.eval_interval == 0 or update == num_updates:
-            evaluate(update, logs)
+            stop = evaluate(update, logs)
             bar.set_postfix(goal_completion=f"{metrics[-1]['goal_completion']:.2f}")
+            if stop:
+                break
     bar.close()
 
     result = TrainResult(model, reward_source, metrics, config)
