@@ -9,7 +9,12 @@ from typing import Callable
 import numpy as np
 
 from goalprox_tutorial.experts import shortest_distances
-from goalprox_tutorial.tasks.navigation import ROOM_CELLS, render_states, sample_layouts, walls_from_doors
+from goalprox_tutorial.tasks.navigation import (
+    ROOM_CELLS,
+    render_states,
+    sample_layouts,
+    walls_from_doors,
+)
 
 
 def _random_layouts(count: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

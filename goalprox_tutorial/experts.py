@@ -7,7 +7,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from goalprox_tutorial.tasks.navigation import ACTION_DELTAS, AGENT, GOAL, NUM_ACTIONS, WALL, channel_cells
+from goalprox_tutorial.tasks.navigation import (
+    ACTION_DELTAS,
+    AGENT,
+    GOAL,
+    NUM_ACTIONS,
+    WALL,
+    channel_cells,
+)
 
 UNREACHABLE = -1
 

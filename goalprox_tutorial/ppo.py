@@ -232,7 +232,8 @@ def ppo_update(
                 advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
             optimizer.zero_grad(set_to_none=True)
             for s in range(0, minibatch, microbatch):
-                loss, parts = _minibatch_loss(model, batch, idx[s : s + microbatch], advantages[s : s + microbatch], config)
+                part = slice(s, s + microbatch)
+                loss, parts = _minibatch_loss(model, batch, idx[part], advantages[part], config)
                 (loss / minibatch).backward()
                 for name, value in parts.items():
                     totals[name] += value.item()

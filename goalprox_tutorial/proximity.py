@@ -58,18 +58,28 @@ def expert_states_and_labels(
     return states, labels
 
 
+HEADS = ("paper", "code")
+
+
 class ProximityEnsemble(nn.Module):
     """f_phi: ``members`` proximity networks, all evaluated in one pass. (B, *state) -> (M, B).
 
     Linear outputs (no sigmoid): the mean is clipped to [0, 1] only inside the reward.
+    On grid states the encoder is followed by ``head="paper"``: one hidden layer of 64, ReLU
+    (appendix F.2), or ``head="code"``: two hidden layers of 64, tanh (the authors' code).
+    Vector states use a 3-layer MLP with hidden 64, tanh.
     """
 
-    def __init__(self, state_shape: tuple[int, ...], members: int = 5, encoder: str = "spatial") -> None:
+    def __init__(
+        self, state_shape: tuple[int, ...], members: int = 5, encoder: str = "spatial", head: str = "paper"
+    ) -> None:
         super().__init__()
-        grid = len(state_shape) == 3
+        if head not in HEADS:
+            raise ValueError(f"unknown proximity head {head!r}; expected one of {HEADS}")
+        paper_grid_head = len(state_shape) == 3 and head == "paper"
         self.net = EnsembleNetwork(
-            state_shape, members, hidden=(64,) if grid else (64, 64), encoder=encoder,
-            activation=nn.ReLU if grid else nn.Tanh,
+            state_shape, members, hidden=(64,) if paper_grid_head else (64, 64), encoder=encoder,
+            activation=nn.ReLU if paper_grid_head else nn.Tanh,
         )
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:

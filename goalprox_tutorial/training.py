@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import datetime
 import dataclasses
 import io
 import json
 import os
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -63,6 +63,9 @@ class TrainConfig:
     demos: str = ""  # demonstration directory; "" = data/demos/<task>_cov<coverage>
     seed: int = 0
     total_steps: int = 2_000_000  # environment steps
+    # PPO's learning rate decays linearly to 0 over this many steps (0 = over total_steps). The
+    # paper's curves come from 5M-step runs, so by 2M steps their learning rate was still 60%.
+    lr_schedule_steps: int = 0
     max_steps: int = 50  # episode length (Table 1; the authors' code used 100)
     # rollouts (Table 2: 4,096 transitions per update)
     num_envs: int = 32
@@ -75,6 +78,7 @@ class TrainConfig:
     # goal proximity (Table 3)
     ensemble_size: int = 5
     proximity_encoder: str = "spatial"
+    proximity_head: str = "paper"  # "paper": hidden 64 ReLU (F.2); "code": 64-64 tanh (authors' code)
     proximity_lr: float = 1e-3
     proximity_batch_size: int = 32
     pretrain_epochs: int = 5
@@ -233,6 +237,31 @@ class RewardSource:
         return {}
 
 
+class StateBuffer:
+    """FIFO buffer of the last ``capacity`` agent states (Table 3: 4,096), sampled uniformly."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self.states: torch.Tensor | None = None  # allocated at the first ``add``
+        self.size = 0
+        self._next = 0
+
+    def add(self, states: torch.Tensor) -> None:
+        """Append states (B, *state), overwriting the oldest once full."""
+        states = states[-self.capacity :]
+        if self.states is None:
+            self.states = torch.zeros((self.capacity, *states.shape[1:]), dtype=states.dtype)
+        slots = (self._next + torch.arange(len(states))) % self.capacity
+        self.states[slots] = states
+        self._next = int(slots[-1] + 1) % self.capacity
+        self.size = min(self.size + len(states), self.capacity)
+
+    def sample(self, count: int, generator: torch.Generator) -> torch.Tensor:
+        if self.states is None:
+            raise RuntimeError("the buffer is empty")
+        return self.states[torch.randint(self.size, (count,), generator=generator)]
+
+
 class GoalProximityReward(RewardSource):
     """The paper's reward source: a goal proximity ensemble trained on Eq. 1, then Eq. 2, giving
     the reward of Eq. 5.
@@ -250,10 +279,11 @@ class GoalProximityReward(RewardSource):
         )
         self.expert_states = torch.as_tensor(states)
         self.expert_labels = torch.as_tensor(labels)
-        self.ensemble = ProximityEnsemble(demos.state_shape, config.ensemble_size, config.proximity_encoder)
+        self.ensemble = ProximityEnsemble(
+            demos.state_shape, config.ensemble_size, config.proximity_encoder, config.proximity_head
+        )
         self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.proximity_lr)
-        self.agent_buffer: deque[torch.Tensor] = deque()
-        self.agent_buffer_count = 0
+        self.agent_buffer = StateBuffer(config.agent_buffer_size)
 
     def pretrain(self) -> dict[str, float]:
         """Eq. 1 for ``pretrain_epochs`` epochs over the expert states."""
@@ -279,19 +309,12 @@ class GoalProximityReward(RewardSource):
             "proximity/uncertainty": stats_next.std.mean().item(),
         }
 
-    def _sample_agent_states(self, count: int) -> torch.Tensor:
-        pool = torch.cat(list(self.agent_buffer))
-        return pool[torch.randint(len(pool), (count,), generator=self.generator)]
-
     def update(self, rollout: Rollout) -> dict[str, float]:
         """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches."""
-        self.agent_buffer.append(rollout.states.flatten(0, 1))
-        self.agent_buffer_count += len(self.agent_buffer[-1])
-        while self.agent_buffer_count - len(self.agent_buffer[0]) >= self.config.agent_buffer_size:
-            self.agent_buffer_count -= len(self.agent_buffer.popleft())
+        self.agent_buffer.add(rollout.states.flatten(0, 1))
         count, batch = self.config.online_samples, self.config.proximity_batch_size
         expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
-        agent_states = self._sample_agent_states(count)
+        agent_states = self.agent_buffer.sample(count, self.generator)
         losses, expert_means, agent_means = [], [], []
         for start in range(0, count, batch):
             e = expert_idx[start : start + batch]
@@ -309,7 +332,7 @@ class GoalProximityReward(RewardSource):
         }
 
     def state_dict(self) -> dict[str, Any]:
-        return {"ensemble": self.ensemble.state_dict(), "optimizer": self.optimizer.state_dict()}
+        return {"ensemble": self.ensemble.state_dict()}
 
 
 class BFSOracleReward(RewardSource):
@@ -403,6 +426,7 @@ def train(
         torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
         if config.precision == "bf16" else contextlib.nullcontext()
     )
+    started = provenance(command)  # commit and date as the run starts
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -456,7 +480,8 @@ def train(
     logs: dict[str, float] = {}
     for update in range(1, num_updates + 1):
         if config.ppo.anneal_lr:
-            optimizer.param_groups[0]["lr"] = config.ppo.learning_rate * (1 - (update - 1) / num_updates)
+            progress_fraction = (update - 1) * steps_per_update / (config.lr_schedule_steps or config.total_steps)
+            optimizer.param_groups[0]["lr"] = config.ppo.learning_rate * max(1.0 - progress_fraction, 0.0)
         with autocast:
             # roll out -> reward -> PPO update -> reward-source update
             rollout, obs = collect_rollout(env, model, obs, config.num_steps)
@@ -499,7 +524,7 @@ def train(
             buffer,
         )
         atomic_write(out / "checkpoint.pt", buffer.getvalue())
-        atomic_write(out / "final.json", json.dumps(final_summary(result, command), indent=2) + "\n")
+        atomic_write(out / "final.json", json.dumps(final_summary(result, started), indent=2) + "\n")
     return result
 
 
@@ -508,8 +533,9 @@ def steps_to_reach(metrics: list[dict[str, float]], target: float) -> int | None
     return next((int(row["env_steps"]) for row in metrics if row["goal_completion"] >= target), None)
 
 
-def final_summary(result: TrainResult, command: str) -> dict[str, Any]:
-    """What ``final.json`` holds: the last evaluation, time to 95%, and provenance."""
+def final_summary(result: TrainResult, started: dict[str, Any]) -> dict[str, Any]:
+    """What ``final.json`` holds: the last evaluation, time to 95%, and the provenance of the run
+    (``started``, from ``artifacts.provenance`` at its start)."""
     last = result.metrics[-1]
     return {
         "task": result.config.task,
@@ -522,5 +548,6 @@ def final_summary(result: TrainResult, command: str) -> dict[str, Any]:
         "wall_time_s": last["wall_time_s"],
         "steps_to_95": steps_to_reach(result.metrics, 0.95),
         "eval_episodes": result.config.eval_episodes,
-        **provenance(command),
+        **started,
+        "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }

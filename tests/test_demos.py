@@ -11,18 +11,6 @@ import zipfile
 
 import numpy as np
 import pytest
-
-from goalprox_tutorial import collect_demos, load_demos, make_env
-from goalprox_tutorial.demos import (
-    ARRAYS_FILE,
-    FORMAT,
-    METADATA_FILE,
-    DemoFileError,
-    Demonstrations,
-    arrays_sha256,
-    save_demos,
-)
-from goalprox_tutorial.tasks import navigation as nav
 from helpers import (
     AGENT,
     COMMITTED_COVERAGES,
@@ -35,6 +23,18 @@ from helpers import (
     python_bfs,
     single_cell,
 )
+
+from goalprox_tutorial import collect_demos, load_demos, make_env
+from goalprox_tutorial.demos import (
+    ARRAYS_FILE,
+    FORMAT,
+    METADATA_FILE,
+    DemoFileError,
+    Demonstrations,
+    arrays_sha256,
+    save_demos,
+)
+from goalprox_tutorial.tasks import navigation as nav
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import python_bfs
 
 from goalprox_tutorial.experts import UNREACHABLE, bfs_expert_actions, shortest_distances
 from goalprox_tutorial.tasks import navigation as nav
-from helpers import python_bfs
 
 
 def _random_layouts(n, seed, coverage=1.0):

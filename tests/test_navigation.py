@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
+from helpers import AGENT, DELTAS, GOAL, WALL, check_states, single_cell
 
 from goalprox_tutorial import make_env, make_single_env
 from goalprox_tutorial.experts import bfs_expert_actions, shortest_distances
 from goalprox_tutorial.tasks import TASKS, get_task
 from goalprox_tutorial.tasks import navigation as nav
-from helpers import AGENT, DELTAS, GOAL, WALL, check_states, single_cell
 
 RIGHT, DOWN, LEFT, UP = 0, 1, 2, 3
 
@@ -398,7 +398,7 @@ def _cell_ids(cells):
 def test_coverage_cells_sizes_and_nesting():
     sets = {c: nav.coverage_cells(c) for c in (0.25, 0.5, 0.75, 1.0)}
     assert [len(sets[c]) for c in (0.25, 0.5, 0.75, 1.0)] == [64, 128, 192, 256]
-    for c, cells in sets.items():
+    for cells in sets.values():
         assert cells.dtype == np.int64
         assert (np.diff(cells) > 0).all()  # sorted, no repeats
         assert cells.min() >= 0 and cells.max() < 256

@@ -56,7 +56,8 @@ def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
     model.load_state_dict(checkpoint["policy"])
     states = torch.as_tensor(np.random.default_rng(0).integers(0, 2, size=(6, 19, 19, 4)), dtype=torch.uint8)
     with torch.no_grad():
-        torch.testing.assert_close(model.distribution(states).logits, result.model.distribution(states).logits, rtol=0, atol=0)
+        logits = model.distribution(states).logits
+        torch.testing.assert_close(logits, result.model.distribution(states).logits, rtol=0, atol=0)
         torch.testing.assert_close(model.value(states), result.model.value(states), rtol=0, atol=0)
     ensemble = result.reward_source.ensemble
     assert checkpoint["reward_source"]["ensemble"].keys() == ensemble.state_dict().keys()
@@ -94,3 +95,31 @@ def test_cli_train_rejects_bad_input_clearly(tmp_path, flags, message):
 def test_demos_of_another_coverage_are_refused(tmp_path):
     with pytest.raises(ValueError, match="coverage"):
         train(TrainConfig(**{**TINY, "coverage": 0.5, "demos": "data/demos/navigation_cov0.25"}), progress=False)
+
+
+def test_state_buffer_keeps_the_most_recent_states():
+    from goalprox_tutorial.training import StateBuffer
+
+    buffer = StateBuffer(capacity=5)
+    buffer.add(torch.arange(3)[:, None])
+    buffer.add(torch.arange(3, 7)[:, None])  # 7 states into 5 slots: 0 and 1 are gone
+    assert buffer.size == 5
+    assert sorted(buffer.states[:, 0].tolist()) == [2, 3, 4, 5, 6]
+    sample = buffer.sample(100, torch.Generator().manual_seed(0))
+    assert set(sample[:, 0].tolist()) <= {2, 3, 4, 5, 6}
+    buffer.add(torch.arange(10, 20)[:, None])  # more than the capacity at once
+    assert sorted(buffer.states[:, 0].tolist()) == [15, 16, 17, 18, 19]
+
+
+def test_return_normalizer_divides_by_the_std_of_discounted_returns():
+    from goalprox_tutorial.training import ReturnNormalizer
+
+    normalizer = ReturnNormalizer(num_envs=2, gamma=0.5)
+    rewards = torch.tensor([[1.0, -2.0], [1.0, -2.0], [1.0, -2.0]])
+    dones = torch.tensor([[False, False], [True, True], [False, False]])
+    out = normalizer(rewards, dones)
+    # returns per env: 1, 1.5, then reset -> 1 (and -2, -3, -2); no mean subtraction, sign kept
+    returns = np.array([1.0, -2.0, 1.5, -3.0, 1.0, -2.0])
+    expected_std = np.sqrt(returns.var() * 6 / (6 + 1e-4) + 1e-8)  # RunningMeanStd starts at count 1e-4
+    np.testing.assert_allclose(out.numpy(), rewards.numpy() / expected_std, rtol=1e-3)
+    assert (out[:, 0] > 0).all() and (out[:, 1] < 0).all()
