@@ -102,8 +102,11 @@ class TrainConfig:
 
     @classmethod
     def fast(cls, **overrides: Any) -> TrainConfig:
-        """A few minutes on 2 CPU cores: fewer steps, smaller evaluations."""
-        settings = {"total_steps": 150_000, "eval_interval": 6, "eval_episodes": 100} | overrides
+        """A few minutes on 2 CPU cores: the first 300k steps of a 2M-step run (same learning-rate
+        schedule), with smaller evaluations."""
+        settings = {
+            "total_steps": 300_000, "lr_schedule_steps": 2_000_000, "eval_interval": 6, "eval_episodes": 100,
+        } | overrides
         return cls(**settings)
 
     def demos_path(self) -> Path:
