@@ -3,6 +3,7 @@
     python -m goalprox_tutorial demos --task navigation --coverage 0.25 --num-demos 250 --seed 0 --out DIR
     python -m goalprox_tutorial train --task navigation --method goalprox --coverage 0.25 --seed 0 \\
         --total-steps 2000000 --out DIR
+    python -m goalprox_tutorial summarize --task navigation
 
 ``train`` takes every field of ``training.TrainConfig`` as a flag (``--ppo-learning-rate`` for
 the PPO fields); ``python -m goalprox_tutorial train --help`` lists them with their defaults.
@@ -15,9 +16,11 @@ import dataclasses
 import shlex
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from goalprox_tutorial.demos import collect_demos, save_demos
+from goalprox_tutorial.experiments import RESULTS_ROOT
 from goalprox_tutorial.ppo import PPOConfig
 from goalprox_tutorial.tasks import TASKS
 from goalprox_tutorial.training import TrainConfig, train
@@ -74,6 +77,12 @@ def _train(args: argparse.Namespace, argv: list[str]) -> None:
     )
 
 
+def _summarize(args: argparse.Namespace, argv: list[str]) -> None:
+    from goalprox_tutorial.experiments import summary_markdown
+
+    print(summary_markdown(args.task, Path(args.results)))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m goalprox_tutorial", description=__doc__,
@@ -97,6 +106,11 @@ def build_parser() -> argparse.ArgumentParser:
     training.add_argument("--out", required=True, help="directory for metrics.csv, config.json, final.json")
     training.add_argument("--quiet", action="store_true", help="no progress bar")
     training.set_defaults(run=_train)
+
+    summarize = commands.add_parser("summarize", help="table of final results under data/results")
+    summarize.add_argument("--task", default="navigation", choices=sorted(TASKS))
+    summarize.add_argument("--results", default=str(RESULTS_ROOT), help="results root (default: data/results)")
+    summarize.set_defaults(run=_summarize)
     return parser
 
 

@@ -11,6 +11,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 
 
@@ -34,3 +36,41 @@ def finished_runs(task: str, setting: str, method: str, root: Path = RESULTS_ROO
 
 def read_final(directory: Path) -> dict[str, Any]:
     return json.loads((directory / "final.json").read_text())
+
+
+def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:
+    """One row per (setting, method): final goal completion mean and std over seeds, and more."""
+    rows = []
+    for method_dir in sorted((root / task).glob("*/*")):
+        setting, method = method_dir.parent.name, method_dir.name
+        finals = [read_final(run) for run in finished_runs(task, setting, method, root)]
+        if not finals:
+            continue
+        completion = np.array([f["goal_completion"] for f in finals])
+        rows.append({
+            "setting": setting, "method": method, "seeds": [f["seed"] for f in finals],
+            "goal_completion_mean": float(completion.mean()), "goal_completion_std": float(completion.std()),
+            "goal_completion_deterministic_mean": float(np.mean([f["goal_completion_deterministic"] for f in finals])),
+            "env_steps": int(np.mean([f["env_steps"] for f in finals])),
+            "steps_to_95": [f["steps_to_95"] for f in finals],
+            "wall_minutes": [round(f["wall_time_s"] / 60, 1) for f in finals],
+        })
+    return rows
+
+
+def summary_markdown(task: str, root: Path = RESULTS_ROOT) -> str:
+    """The summary rows as a markdown table (for the README and issue notes)."""
+    lines = [
+        "| setting | method | seeds | goal completion (mean ± std) | deterministic | env steps "
+        "| steps to 95% | minutes |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in summary_rows(task, root):
+        lines.append(
+            f"| {row['setting']} | {row['method']} | {','.join(map(str, row['seeds']))} | "
+            f"{row['goal_completion_mean']:.3f} ± {row['goal_completion_std']:.3f} | "
+            f"{row['goal_completion_deterministic_mean']:.3f} | {row['env_steps']:,} | "
+            f"{', '.join('-' if s is None else f'{s:,}' for s in row['steps_to_95'])} | "
+            f"{', '.join(map(str, row['wall_minutes']))} |"
+        )
+    return "\n".join(lines)

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import datetime
 import dataclasses
+import datetime
 import io
 import json
 import os

@@ -123,3 +123,18 @@ def test_return_normalizer_divides_by_the_std_of_discounted_returns():
     expected_std = np.sqrt(returns.var() * 6 / (6 + 1e-4) + 1e-8)  # RunningMeanStd starts at count 1e-4
     np.testing.assert_allclose(out.numpy(), rewards.numpy() / expected_std, rtol=1e-3)
     assert (out[:, 0] > 0).all() and (out[:, 1] < 0).all()
+
+
+def test_results_layout_is_read_back_and_summarised(tmp_path):
+    from goalprox_tutorial import experiments
+
+    for seed in (0, 1):
+        out = experiments.run_dir("navigation", "cov0.25", "goalprox", seed, root=tmp_path)
+        train(TrainConfig(**{**TINY, "seed": seed}), out, progress=False)
+    runs = experiments.finished_runs("navigation", "cov0.25", "goalprox", root=tmp_path)
+    assert [run.name for run in runs] == ["seed0", "seed1"]
+    assert experiments.read_metrics(runs[0])[-1]["env_steps"] == 256
+    (row,) = experiments.summary_rows("navigation", root=tmp_path)
+    finals = [experiments.read_final(run)["goal_completion"] for run in runs]
+    assert row["seeds"] == [0, 1] and row["goal_completion_mean"] == pytest.approx(np.mean(finals))
+    assert "| cov0.25 | goalprox | 0,1 |" in experiments.summary_markdown("navigation", root=tmp_path)
