@@ -84,3 +84,15 @@ def test_microbatches_change_speed_not_the_gradient(microbatch):
         ppo_update(clone, optimizer, batch, PPOConfig(epochs=1, minibatches=1), torch.Generator().manual_seed(1), size)
         results.append(torch.cat([p.detach().flatten() for p in clone.parameters()]))
     torch.testing.assert_close(results[0], results[1], rtol=1e-5, atol=1e-6)
+
+
+def test_gaussian_policy_for_vector_states():
+    model = ActorCritic((6,), gym.spaces.Box(-1.0, 1.0, (2,)))
+    states = torch.randn(5, 6)
+    actions, log_probs = model.act(states)
+    assert actions.shape == (5, 2) and log_probs.shape == (5,)
+    new_log_probs, entropy, values = model.evaluate(states, actions)
+    torch.testing.assert_close(new_log_probs, log_probs)
+    assert entropy.shape == values.shape == (5,)
+    mean_actions, _ = model.act(states, deterministic=True)
+    torch.testing.assert_close(mean_actions, model.distribution(states).mean)
