@@ -235,7 +235,6 @@ class NavigationVecEnv(VectorEnv):
         if seed is not None:
             self.reset(seed=seed)
 
-    # Public views of the state, handy for experts and plots.
     @property
     def params(self) -> dict[str, Any]:
         """The parameters that define this task, as stored with demonstrations."""
