@@ -388,10 +388,6 @@ class TrainResult:
     metrics: list[dict[str, float]]
     config: TrainConfig
 
-    @property
-    def final_goal_completion(self) -> float:
-        return self.metrics[-1]["goal_completion"]
-
 
 def _write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
     columns = list(dict.fromkeys(key for row in metrics for key in row))
