@@ -23,6 +23,8 @@ from torch.distributions import Categorical, Distribution, Normal
 
 from goalprox_tutorial.networks import GridEncoder
 
+POLICY_HEADS = ("paper", "code")
+
 
 @dataclass(frozen=True)
 class PPOConfig:
@@ -80,35 +82,71 @@ def _mlp(sizes: tuple[int, ...], activation: type[nn.Module]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def _orthogonal_(layer: nn.Linear, gain: float) -> None:
+    nn.init.orthogonal_(layer.weight, gain=gain)
+    nn.init.zeros_(layer.bias)
+
+
+class _GridFeatures(nn.Module):
+    """The CNN of ``networks.GridEncoder`` for one network, optionally followed by a
+    fully-connected layer of ``hidden`` units (ReLU): (B, H, W, C) -> (B, features)."""
+
+    def __init__(self, state_shape: tuple[int, ...], encoder: str, hidden: int) -> None:
+        super().__init__()
+        self.cnn = GridEncoder(state_shape, encoder)
+        self.fc = nn.Sequential(nn.Linear(self.cnn.features, hidden), nn.ReLU()) if hidden else nn.Identity()
+        self.features = hidden or self.cnn.features
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        return self.fc(self.cnn(states)[0])
+
+
 class ActorCritic(nn.Module):
     """Policy pi(a|s) and value V(s) of appendix F.2.
 
-    Grid states (NAVIGATION): a CNN encoder (``networks.GridEncoder``) followed by two
-    fully-connected layers of 64 (ReLU) for the actor and for the critic. With
-    ``shared_encoder=True`` (default here, as in MiniGrid's reference actor-critic) the two heads
-    share one encoder, which halves the cost of an update; ``False`` gives each its own.
+    Grid states (NAVIGATION): a CNN encoder (``networks.GridEncoder``), then ``heads``:
+
+    - ``"paper"`` (default): F.2 as written -- two fully-connected layers of 64 (ReLU) for the
+      actor and for the critic, PyTorch's default initialisation;
+    - ``"code"``: the authors' code -- one fully-connected layer of 64 (ReLU) after the CNN, part
+      of the encoder, then a linear policy head and a linear value head, initialised
+      orthogonally with gains 0.01 and sqrt(2) (so the first policy is close to uniform).
+      Cheaper per update, but with the bfs-oracle reward it learned more slowly here (seed 0,
+      0.61 vs 0.82 goal completion at 0.8M steps), so it is not the default.
+
+    With ``shared_encoder=True`` (default, as in the authors' code) actor and critic share the
+    encoder, which halves the cost of an update; ``False`` gives each its own.
     Vector states: separate actor and critic MLPs, hidden 256-256, tanh, and a Gaussian policy
     with a state-independent log std. Observation normalisation, if on, happens inside.
     """
 
     def __init__(
         self, state_shape: tuple[int, ...], action_space: gym.Space, encoder: str = "spatial",
-        shared_encoder: bool = True, normalize_obs: bool = False,
+        shared_encoder: bool = True, normalize_obs: bool = False, heads: str = "paper",
     ) -> None:
         super().__init__()
+        if heads not in POLICY_HEADS:
+            raise ValueError(f"unknown policy heads {heads!r}; expected one of {list(POLICY_HEADS)}")
         self.discrete = isinstance(action_space, gym.spaces.Discrete)
         out = int(action_space.n) if self.discrete else int(np.prod(action_space.shape))
         self.normalize_obs = normalize_obs
         self.obs_rms = RunningMeanStd(state_shape)
         self.grid = len(state_shape) == 3
         if self.grid:
-            self.actor_encoder = GridEncoder(state_shape, encoder)
-            self.critic_encoder = self.actor_encoder if shared_encoder else GridEncoder(state_shape, encoder)
-            features, hidden, activation = self.actor_encoder.features, (64, 64), nn.ReLU
+            def make_encoder() -> nn.Module:
+                return _GridFeatures(state_shape, encoder, hidden=64 if heads == "code" else 0)
+
+            self.actor_encoder = make_encoder()
+            self.critic_encoder = self.actor_encoder if shared_encoder else make_encoder()
+            features, activation = self.actor_encoder.features, nn.ReLU
+            hidden = () if heads == "code" else (64, 64)
         else:
             features, hidden, activation = state_shape[0], (256, 256), nn.Tanh
         self.actor = _mlp((features, *hidden, out), activation)
         self.critic = _mlp((features, *hidden, 1), activation)
+        if self.grid and heads == "code":
+            _orthogonal_(self.actor[-1], gain=0.01)
+            _orthogonal_(self.critic[-1], gain=float(np.sqrt(2)))
         if not self.discrete:
             self.log_std = nn.Parameter(torch.zeros(out))
 
@@ -120,7 +158,7 @@ class ActorCritic(nn.Module):
         if not self.grid:
             return x.float()
         encoder = self.critic_encoder if critic else self.actor_encoder
-        return encoder(x)[0]
+        return encoder(x)
 
     def _distribution(self, features: torch.Tensor) -> Distribution:
         logits = self.actor(features).float()

@@ -96,3 +96,26 @@ def test_gaussian_policy_for_vector_states():
     assert entropy.shape == values.shape == (5,)
     mean_actions, _ = model.act(states, deterministic=True)
     torch.testing.assert_close(mean_actions, model.distribution(states).mean)
+
+
+@pytest.mark.parametrize("heads", ["code", "paper"])
+def test_grid_policy_heads(heads):
+    """Both NAVIGATION policy variants map one-hot grids to 4 actions and a value; the authors'
+    variant ("code") starts from a near-uniform policy (policy head gain 0.01)."""
+    torch.manual_seed(0)
+    model = ActorCritic((19, 19, 4), gym.spaces.Discrete(4), heads=heads)
+    states = torch.zeros(8, 19, 19, 4)
+    states[..., 1] = 1.0
+    states[:, 3, 3, 2] = 1.0
+    states[torch.arange(8), 5, torch.arange(8) + 2, 3] = 1.0
+    dist = model.distribution(states)
+    assert dist.probs.shape == (8, 4) and model.value(states).shape == (8,)
+    hidden_layers = [m for m in model.actor.modules() if isinstance(m, torch.nn.Linear)]
+    assert len(hidden_layers) == (1 if heads == "code" else 3)
+    if heads == "code":
+        np.testing.assert_allclose(dist.probs.detach().numpy(), 0.25, atol=0.01)
+
+
+def test_unknown_policy_heads_are_rejected():
+    with pytest.raises(ValueError, match="expected one of"):
+        ActorCritic((19, 19, 4), gym.spaces.Discrete(4), heads="wide")
