@@ -3,27 +3,39 @@
     python -m goalprox_tutorial demos --task navigation --coverage 0.25 --num-demos 250 --seed 0 --out DIR
     python -m goalprox_tutorial train --task navigation --method goalprox --coverage 0.25 --seed 0 \\
         --total-steps 2000000 --out DIR
+    python -m goalprox_tutorial sweep --task navigation --methods goalprox,gaifo-s,gaifo,gail,bc,bco,sqil \\
+        --coverages 1.0,0.75,0.5,0.25 --seeds 0,1,2 --total-steps 2000000 --out data/results
+    python -m goalprox_tutorial plot --results data/results/navigation --out FIG.png
     python -m goalprox_tutorial summarize --task navigation
 
 ``train`` takes every field of ``training.TrainConfig`` as a flag (``--ppo-learning-rate`` for
 the PPO fields); ``python -m goalprox_tutorial train --help`` lists them with their defaults.
+``--method`` is one of goalprox, gaifo-s, gaifo, gail, bc, bco, sqil (and the bfs-oracle control).
+``sweep`` runs one ``train`` process per (method, coverage, seed), one per CPU core by default,
+skips runs that have a ``final.json``, and passes any other flag (``--precision bf16``) to every run.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import io
 import shlex
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from goalprox_tutorial.artifacts import atomic_write
 from goalprox_tutorial.demos import collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT
 from goalprox_tutorial.ppo import PPOConfig
 from goalprox_tutorial.tasks import TASKS
-from goalprox_tutorial.training import TrainConfig, train
+from goalprox_tutorial.training import METHODS, TrainConfig, train
+
+# train flags that a sweep sets for each run itself
+SWEEP_SETS = ("--task", "--method", "--coverage", "--seed", "--total-steps", "--torch-threads", "--out", "--quiet",
+              "--demos")
 
 
 def _command_line(argv: list[str]) -> str:
@@ -77,6 +89,51 @@ def _train(args: argparse.Namespace, argv: list[str]) -> None:
     )
 
 
+def _comma_list(kind: type) -> Any:
+    def parse(text: str) -> list:
+        return [kind(item) for item in text.split(",") if item.strip()]
+
+    parse.__name__ = f"comma-separated {kind.__name__}"  # what argparse names in its error message
+    return parse
+
+
+def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
+    from goalprox_tutorial.experiments import run_sweep, sweep_runs
+
+    extra = args.extra
+    reserved = [flag for flag in extra if flag.split("=")[0] in SWEEP_SETS]
+    if reserved:
+        raise ValueError(f"the sweep sets {reserved} for each run itself")
+    build_parser().parse_args(["train", *extra, "--out", "-"])  # a bad flag fails here, not in every run
+    runs = sweep_runs(args.task, args.methods, args.coverages, args.seeds, Path(args.out))
+    for coverage in args.coverages:
+        demos = TrainConfig(task=args.task, coverage=coverage).demos_path()
+        if not (demos / "metadata.json").is_file():
+            raise FileNotFoundError(f"no demonstration set at {demos} for coverage {coverage}")
+    failures = run_sweep(runs, args.total_steps, extra, args.processes, args.torch_threads)
+    if failures:
+        raise RuntimeError(f"{len(failures)} of {len(runs)} runs failed")
+
+
+def _plot(args: argparse.Namespace, argv: list[str]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, no display needed
+    from goalprox_tutorial.experiments import load_curves
+    from goalprox_tutorial.plotting import plot_sweep
+
+    results = Path(args.results)
+    curves = load_curves(results)
+    if not curves:
+        raise FileNotFoundError(f"no finished runs (with a final.json) under {results}")
+    figure = plot_sweep(curves, args.key, colors={m: f"C{i}" for i, m in enumerate(METHODS)},
+                        title=f"{results.name}: {args.key.replace('_', ' ')}, mean ± std over seeds")
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format=Path(args.out).suffix.lstrip(".") or "png", dpi=args.dpi)
+    atomic_write(args.out, buffer.getvalue())
+    print(f"wrote {args.out}: {', '.join(f'{s} ({len(m)} methods)' for s, m in curves.items())}")
+
+
 def _summarize(args: argparse.Namespace, argv: list[str]) -> None:
     from goalprox_tutorial.experiments import summary_markdown
 
@@ -100,12 +157,33 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument("--out", required=True, help="directory to write demos.npz and metadata.json")
     demos.set_defaults(run=_demos)
 
-    training = commands.add_parser("train", help="train a policy (Algorithm 1 for goalprox)")
+    training = commands.add_parser("train", help="train one method (Algorithm 1 for goalprox and the discriminators)")
     _add_dataclass_flags(training, TrainConfig)
     _add_dataclass_flags(training, PPOConfig, prefix="ppo_")
     training.add_argument("--out", required=True, help="directory for metrics.csv, config.json, final.json")
     training.add_argument("--quiet", action="store_true", help="no progress bar")
     training.set_defaults(run=_train)
+
+    sweep = commands.add_parser(
+        "sweep", allow_abbrev=False,  # so a passed-on --seed is never read as --seeds
+        help="train every method x coverage x seed in parallel processes; other flags go to every run",
+    )
+    sweep.add_argument("--task", default="navigation", choices=sorted(TASKS))
+    sweep.add_argument("--methods", type=_comma_list(str), required=True, help=f"comma-separated, of {list(METHODS)}")
+    sweep.add_argument("--coverages", type=_comma_list(float), default=[1.0, 0.75, 0.5, 0.25])
+    sweep.add_argument("--seeds", type=_comma_list(int), default=[0, 1, 2])
+    sweep.add_argument("--total-steps", type=int, default=TrainConfig().total_steps)
+    sweep.add_argument("--out", default=str(RESULTS_ROOT), help="results root (default: data/results)")
+    sweep.add_argument("--processes", type=int, default=None, help="runs at a time (default: one per CPU core)")
+    sweep.add_argument("--torch-threads", type=int, default=1, help="threads per run (default: 1)")
+    sweep.set_defaults(run=_sweep)
+
+    plot = commands.add_parser("plot", help="curves of a sweep: one panel per setting, mean ± std over seeds")
+    plot.add_argument("--results", required=True, help="a task's results, e.g. data/results/navigation")
+    plot.add_argument("--out", required=True, help="image file (.png, .pdf, .svg)")
+    plot.add_argument("--key", default="goal_completion", help="metric to draw (default: goal_completion)")
+    plot.add_argument("--dpi", type=int, default=120)
+    plot.set_defaults(run=_plot)
 
     summarize = commands.add_parser("summarize", help="table of final results under data/results")
     summarize.add_argument("--task", default="navigation", choices=sorted(TASKS))
@@ -116,7 +194,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and args.command != "sweep":  # only a sweep passes flags on
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.extra = extra
     try:
         args.run(args, argv)
     except (ValueError, FileNotFoundError, RuntimeError) as error:

@@ -7,16 +7,23 @@ episodes (environment seeds ``EVAL_SEEDS``), with the stochastic and the determi
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 
-from goalprox_tutorial.ppo import ActorCritic
 from goalprox_tutorial.tasks import make_env
 
 EVAL_SEED_START = 1_000_000  # far from training seeds (run seed * 10_000 + env index) and demo seeds
 DEFAULT_EVAL_EPISODES = 200
+
+
+class Policy(Protocol):
+    """What evaluation needs of a policy: ``ppo.ActorCritic``, ``baselines.sqil.SoftQNetwork``."""
+
+    def act(self, states: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """Actions (B,) and their log-probabilities (B,) for states (B, *state_shape)."""
+        ...
 
 
 def eval_seeds(count: int = DEFAULT_EVAL_EPISODES) -> np.ndarray:
@@ -27,7 +34,7 @@ def eval_seeds(count: int = DEFAULT_EVAL_EPISODES) -> np.ndarray:
 
 @torch.no_grad()
 def goal_completion(
-    model: ActorCritic, task: str, env_params: dict[str, Any], episodes: int = DEFAULT_EVAL_EPISODES,
+    model: Policy, task: str, env_params: dict[str, Any], episodes: int = DEFAULT_EVAL_EPISODES,
     deterministic: bool = False, seed: int = 0,
 ) -> float:
     """Fraction of the ``episodes`` evaluation episodes in which the policy reaches its goal.

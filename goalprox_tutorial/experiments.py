@@ -1,17 +1,28 @@
-"""The results layout and reading it back: ``data/results/<task>/<setting>/<method>/seed<k>/``.
+"""The results layout, sweeps that fill it, and reading it back:
+``data/results/<task>/<setting>/<method>/seed<k>/``.
 
 Each run directory holds what ``training.train`` writes: ``metrics.csv``, ``config.json``,
-``final.json`` (and an uncommitted ``checkpoint.pt``). Plots and notebooks read only these files.
+``final.json`` (and an uncommitted ``checkpoint.pt``); a sweep adds the run's ``train.log``.
+Plots and notebooks read only these files. A run counts as finished once it has a
+``final.json``, so a sweep that is stopped and restarted skips what it finished.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
+
+from goalprox_tutorial.training import METHODS
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 
@@ -19,6 +30,11 @@ RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 def run_dir(task: str, setting: str, method: str, seed: int, root: Path = RESULTS_ROOT) -> Path:
     """Where one run lives; ``setting`` is e.g. ``"cov0.25"`` or ``"noise1.75"``."""
     return root / task / setting / method / f"seed{seed}"
+
+
+def coverage_setting(coverage: float) -> str:
+    """The setting name of a coverage, ``"cov0.25"`` (as ``TrainConfig.demos_path`` spells it)."""
+    return f"cov{float(coverage)}"
 
 
 def read_metrics(directory: Path) -> list[dict[str, float]]:
@@ -74,3 +90,102 @@ def summary_markdown(task: str, root: Path = RESULTS_ROOT) -> str:
             f"{', '.join(map(str, row['wall_minutes']))} |"
         )
     return "\n".join(lines)
+
+
+# --- sweeps -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """One run of a sweep and where it writes."""
+
+    task: str
+    method: str
+    coverage: float
+    seed: int
+    directory: Path
+
+    @property
+    def finished(self) -> bool:
+        return (self.directory / "final.json").is_file()
+
+    def command(self, total_steps: int, torch_threads: int, extra_args: list[str]) -> list[str]:
+        """The ``train`` command line of this run; ``extra_args`` are passed on unchanged."""
+        return [
+            sys.executable, "-m", "goalprox_tutorial", "train", "--task", self.task, "--method", self.method,
+            "--coverage", str(self.coverage), "--seed", str(self.seed), "--total-steps", str(total_steps),
+            "--torch-threads", str(torch_threads), "--quiet", "--out", str(self.directory), *extra_args,
+        ]
+
+
+def sweep_runs(
+    task: str, methods: list[str], coverages: list[float], seeds: list[int], root: Path = RESULTS_ROOT
+) -> list[SweepRun]:
+    """Every (method, coverage, seed) of a sweep, seed by seed (so a partial sweep has whole seeds)."""
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown}; expected some of {list(METHODS)}")
+    return [
+        SweepRun(task, method, float(coverage), seed, run_dir(task, coverage_setting(coverage), method, seed, root))
+        for seed in seeds for coverage in coverages for method in methods
+    ]
+
+
+def run_sweep(
+    runs: list[SweepRun], total_steps: int, extra_args: list[str], processes: int | None = None,
+    torch_threads: int = 1, log: Callable[[str], None] = print,
+) -> list[SweepRun]:
+    """Run the unfinished ``runs``, ``processes`` at a time (default: one per CPU core), each a
+    ``python -m goalprox_tutorial train`` process with ``torch_threads`` threads, its output in
+    ``<run>/train.log``. Finished runs (with a ``final.json``) are skipped. Returns the failures."""
+    todo = [run for run in runs if not run.finished]
+    processes = processes or os.cpu_count() or 1
+    log(f"{len(runs) - len(todo)} of {len(runs)} runs already finished; running {len(todo)}, {processes} at a time")
+
+    def execute(run: SweepRun) -> tuple[SweepRun, int, float]:
+        run.directory.mkdir(parents=True, exist_ok=True)
+        start = time.perf_counter()
+        with open(run.directory / "train.log", "w") as output:
+            code = subprocess.run(run.command(total_steps, torch_threads, extra_args), stdout=output,
+                                  stderr=subprocess.STDOUT).returncode
+        return run, code, time.perf_counter() - start
+
+    failures = []
+    with ThreadPoolExecutor(max_workers=processes) as pool:  # threads that each wait on one process
+        futures = [pool.submit(execute, run) for run in todo]
+        for count, future in enumerate(as_completed(futures), start=1):
+            run, code, seconds = future.result()
+            name = f"{run.method} {coverage_setting(run.coverage)} seed{run.seed}"
+            if code == 0:
+                result = read_final(run.directory)
+                log(f"[{count}/{len(todo)}] {name}: goal completion {result['goal_completion']:.3f} "
+                    f"({seconds / 60:.1f} min)")
+            else:
+                failures.append(run)
+                log(f"[{count}/{len(todo)}] {name} FAILED (exit {code}); see {run.directory / 'train.log'}")
+    return failures
+
+
+# --- reading a sweep back ---------------------------------------------------------------------
+
+
+def _setting_order(setting: str) -> tuple[str, float]:
+    """Easy to hard, as in Figure 7: coverage falling (cov1.0 first), other knobs rising."""
+    prefix = setting.rstrip("0123456789.")
+    number = float(setting[len(prefix) :] or 0)
+    return prefix, -number if prefix == "cov" else number
+
+
+def load_curves(task_dir: Path) -> dict[str, dict[str, list[list[dict[str, float]]]]]:
+    """The metric rows of every finished run under ``task_dir`` (``<root>/<task>``):
+    ``curves[setting][method]`` is a list of runs, one list of rows per seed. Settings run from
+    easy to hard; methods follow ``training.METHODS``, unknown names last."""
+    task_dir = Path(task_dir)
+    curves: dict[str, dict[str, list[list[dict[str, float]]]]] = {}
+    for setting_dir in sorted((d for d in task_dir.glob("*") if d.is_dir()), key=lambda d: _setting_order(d.name)):
+        methods = sorted((d.name for d in setting_dir.glob("*") if d.is_dir()),
+                         key=lambda m: (METHODS.index(m) if m in METHODS else len(METHODS), m))
+        runs = {m: finished_runs(task_dir.name, setting_dir.name, m, task_dir.parent) for m in methods}
+        if any(runs.values()):
+            curves[setting_dir.name] = {m: [read_metrics(r) for r in found] for m, found in runs.items() if found}
+    return curves

@@ -1,10 +1,13 @@
-"""Figures used by the notebooks: grid states, demonstration paths, coverage splits."""
+"""Figures used by the notebooks: grid states, demonstration paths, coverage splits, training
+curves, and the sweep figure of ``python -m goalprox_tutorial plot`` (cf. the paper's Figure 7)."""
 
 from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.tasks.navigation import (
@@ -95,18 +98,27 @@ def plot_grid_values(
 
 
 def plot_curves(
-    runs: dict[str, list[dict[str, float]]], key: str = "goal_completion", ax: Axes | None = None,
-    title: str | None = None,
+    runs: dict[str, list[list[dict[str, float]]]], key: str = "goal_completion", ax: Axes | None = None,
+    title: str | None = None, colors: dict[str, str] | None = None,
 ) -> Axes:
     """``key`` against environment steps; ``runs`` maps a label to a list of runs' metric rows
-    (each run a list of dicts). Several runs under one label are drawn as mean +- std."""
+    (each run a list of dicts). Several runs under one label are drawn as mean +- std. A label
+    whose runs have a single evaluation (BC: no environment interaction) is drawn as a flat
+    dashed line with its band across the panel. ``colors`` maps labels to colours."""
     ax = ax if ax is not None else plt.subplots(figsize=(6, 4))[1]
     for label, label_runs in runs.items():
         steps = np.array([row["env_steps"] for row in label_runs[0]], dtype=float)
         length = min(len(run) for run in label_runs)
         values = np.array([[float(row[key]) for row in run[:length]] for run in label_runs])
         mean, std = values.mean(0), values.std(0)
-        (line,) = ax.plot(steps[:length], mean, label=f"{label} ({len(label_runs)} seed{'s' * (len(label_runs) > 1)})")
+        name = f"{label} ({len(label_runs)} seed{'s' * (len(label_runs) > 1)})"
+        color = (colors or {}).get(label)
+        if length == 1:
+            line = ax.axhline(mean[0], color=color, ls="--", label=name)
+            if len(label_runs) > 1:
+                ax.axhspan(mean[0] - std[0], mean[0] + std[0], color=line.get_color(), alpha=0.2)
+            continue
+        (line,) = ax.plot(steps[:length], mean, color=color, label=name)
         if len(label_runs) > 1:
             ax.fill_between(steps[:length], mean - std, mean + std, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("environment steps")
@@ -116,3 +128,38 @@ def plot_curves(
     if title:
         ax.set_title(title)
     return ax
+
+
+def setting_title(setting: str) -> str:
+    """A panel title for a results setting: ``"cov0.25"`` -> ``"coverage 25%"``."""
+    if setting.startswith("cov"):
+        return f"coverage {float(setting[3:]):.0%}"
+    return setting
+
+
+def plot_sweep(
+    curves: dict[str, dict[str, list[list[dict[str, float]]]]], key: str = "goal_completion",
+    colors: dict[str, str] | None = None, title: str | None = None,
+) -> Figure:
+    """One panel per setting (``curves[setting][method]``: runs' metric rows, as
+    ``experiments.load_curves`` reads them), mean +- std across seeds, one colour per method in
+    every panel (``colors``, or the order of first appearance), one legend for the figure."""
+    if not curves:
+        raise ValueError("no finished runs to plot")
+    methods = list(dict.fromkeys(method for by_method in curves.values() for method in by_method))
+    colors = colors or {method: f"C{i}" for i, method in enumerate(methods)}
+    fig, axes = plt.subplots(1, len(curves), figsize=(4.2 * len(curves), 3.6), sharey=True, squeeze=False)
+    for ax, (setting, by_method) in zip(axes[0], curves.items()):
+        plot_curves(by_method, key, ax=ax, title=setting_title(setting), colors=colors)
+        ax.get_legend().remove()
+        if key.startswith("goal_completion"):
+            ax.set_ylim(-0.02, 1.02)
+    for ax in axes[0, 1:]:
+        ax.set_ylabel("")
+    flat = {m for m in methods if all(len(run) == 1 for by_method in curves.values() for run in by_method.get(m, []))}
+    handles = [Line2D([], [], color=colors[m], ls="--" if m in flat else "-", label=m) for m in methods]
+    fig.legend(handles=handles, loc="lower center", ncol=len(methods), frameon=False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    return fig

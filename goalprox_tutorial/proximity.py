@@ -113,10 +113,17 @@ def ranking_loss(
 
 
 def proximity_rewards(
-    mean_now: torch.Tensor, mean_next: torch.Tensor, std_next: torch.Tensor, uncertainty_coef: float
+    mean_now: torch.Tensor, mean_next: torch.Tensor, std_next: torch.Tensor, uncertainty_coef: float,
+    clip: bool = True,
 ) -> torch.Tensor:
-    """Eq. 5: clip(fbar(s'), 0, 1) - clip(fbar(s), 0, 1) - lambda * U(s'); any matching shapes."""
-    return mean_next.clamp(0, 1) - mean_now.clamp(0, 1) - uncertainty_coef * std_next
+    """Eq. 5: clip(fbar(s'), 0, 1) - clip(fbar(s), 0, 1) - lambda * U(s'); any matching shapes.
+
+    ``clip=False`` uses the raw ensemble means (an ablation: the online update pushes agent
+    states below 0, where the clipped reward is flat).
+    """
+    if clip:
+        mean_now, mean_next = mean_now.clamp(0, 1), mean_next.clamp(0, 1)
+    return mean_next - mean_now - uncertainty_coef * std_next
 
 
 @dataclass(frozen=True)

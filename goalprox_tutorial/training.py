@@ -10,8 +10,10 @@ Introduced in ``notebooks/03_online_training.ipynb``.
         update the reward source from expert and agent states  -> ``RewardSource.update``
 
 The reward source is the only thing that differs between goal proximity and the adversarial
-baselines, so ``train`` is written once. ``TrainConfig`` holds every setting; ``TrainConfig.paper``
-gives Tables 2-3, ``TrainConfig.fast`` a few-minute version for notebooks and tests.
+baselines (GAIfO-s, GAIfO, GAIL: ``baselines/discriminators.py``), so ``train`` is written once.
+BC, BCO and SQIL do not use PPO; ``train`` hands them to their own trainers in ``baselines/``.
+``TrainConfig`` holds every setting; ``TrainConfig.paper`` gives Tables 2-3, ``TrainConfig.fast``
+a few-minute version for notebooks and tests.
 """
 
 from __future__ import annotations
@@ -49,7 +51,9 @@ from goalprox_tutorial.tasks import get_task, make_env
 from goalprox_tutorial.tasks.navigation import validate_coverage
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
-METHODS = ("goalprox", "bfs-oracle")
+DISCRIMINATOR_METHODS = ("gaifo-s", "gaifo", "gail")  # reward sources in baselines/discriminators.py
+PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, "bfs-oracle")
+METHODS = (*PPO_METHODS, "bc", "bco", "sqil")  # the last three have their own trainers in baselines/
 
 
 @dataclass(frozen=True)
@@ -73,6 +77,7 @@ class TrainConfig:
     # policy (Table 2, appendix F.2)
     encoder: str = "spatial"  # "spatial" = the authors' CNN (7x7x64), "strided" = F.2 as written
     shared_encoder: bool = True
+    policy_heads: str = "paper"  # "paper": F.2 (two FC 64 per head); "code": the authors' (FC 64 + linear heads)
     normalize_obs: bool = False  # Table 2: off for NAVIGATION
     ppo: PPOConfig = field(default_factory=PPOConfig)
     # goal proximity (Table 3)
@@ -87,7 +92,29 @@ class TrainConfig:
     delta: float = 0.95
     label_kind: str = "exp"  # "exp" or "linear"
     uncertainty_coef: float = 0.01  # lambda; 0.001 for FETCH
+    clip_proximity: bool = True  # clip the ensemble mean to [0, 1] in the reward (Eq. 5, authors' code)
     normalize_rewards: bool = True  # by the running std of the discounted return (F.3)
+    # adversarial baselines GAIfO-s, GAIfO, GAIL (Table 3: baselines lr 1e-4, batch 32 on NAVIGATION)
+    discriminator_lr: float = 1e-4
+    discriminator_batch_size: int = 32  # agent transitions per step, with as many expert ones
+    spectral_norm: bool = False  # on every discriminator layer (Figure 10)
+    # BC and the policy step of BCO (F.3: 80/20 split, trained until the validation loss stops falling)
+    bc_lr: float = 3e-4
+    bc_batch_size: int = 32
+    bc_validation_fraction: float = 0.2  # of the trajectories
+    bc_patience: int = 5  # epochs without a lower validation loss before stopping
+    bc_max_epochs: int = 200
+    # BCO(alpha) (Torabi et al. 2018): random-policy steps, then rounds of alpha * bco_pre_steps
+    bco_pre_steps: int = 200_000
+    bco_alpha: float = 0.2  # 40k steps per round: about one PPO evaluation interval
+    bco_inverse_lr: float = 1e-3
+    bco_inverse_batch_size: int = 256
+    # SQIL (Reddy et al. 2020): one update per batched step of the num_envs environments
+    sqil_lr: float = 3e-4
+    sqil_batch_size: int = 128  # half expert, half agent: 4 samples per env step, as PPO's 4 epochs
+    sqil_temperature: float = 0.1  # of the soft Bellman backup and the Boltzmann policy
+    sqil_buffer_size: int = 100_000  # agent transitions, FIFO
+    sqil_target_tau: float = 0.005  # Polyak averaging of the target network, per update
     # evaluation
     eval_interval: int = 10  # policy updates between evaluations
     eval_episodes: int = 200
@@ -156,6 +183,13 @@ class Rollout:
     @property
     def dones(self) -> torch.Tensor:
         return self.terminated | self.truncated
+
+    def next_states(self) -> torch.Tensor:
+        """The true s_{t+1} of every transition, (T, N, *state): never a reset observation, never
+        another environment's state."""
+        following = torch.cat([self.states[1:], self.last_states[None]])
+        following[self.final_index[:, 0], self.final_index[:, 1]] = self.final_states
+        return following
 
     def all_states(self) -> torch.Tensor:
         """Every state the rollout touched, (T*N + N + D, *state): what ``evaluate_states`` scores."""
@@ -306,7 +340,9 @@ class GoalProximityReward(RewardSource):
         """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}."""
         now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N)
         stats_now, stats_next = ensemble_stats(now), ensemble_stats(following)
-        rewards = proximity_rewards(stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef)
+        rewards = proximity_rewards(
+            stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef, self.config.clip_proximity
+        )
         return rewards, {
             "proximity/mean": stats_now.mean.mean().item(),
             "proximity/uncertainty": stats_next.std.mean().item(),
@@ -354,6 +390,10 @@ def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: to
         return GoalProximityReward(demos, config, generator)
     if config.method == "bfs-oracle":
         return BFSOracleReward()
+    if config.method in DISCRIMINATOR_METHODS:
+        from goalprox_tutorial.baselines.discriminators import DiscriminatorReward  # it imports this module
+
+        return DiscriminatorReward(demos, config, generator)
     raise ValueError(f"unknown method {config.method!r}; expected one of {list(METHODS)}")
 
 
@@ -383,13 +423,13 @@ class ReturnNormalizer:
 
 @dataclass
 class TrainResult:
-    model: ActorCritic
+    model: torch.nn.Module  # ActorCritic; sqil.SoftQNetwork for SQIL
     reward_source: RewardSource
     metrics: list[dict[str, float]]
     config: TrainConfig
 
 
-def _write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
+def write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
     columns = list(dict.fromkeys(key for row in metrics for key in row))
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns)
@@ -412,9 +452,15 @@ def train(
     - ``checkpoint.pt`` (state dicts: load with ``torch.load(..., weights_only=True)``) and
       ``final.json`` (final goal completion, steps, wall-clock and provenance: ``command``,
       seed, commit, date, machine, versions) at the end.
+
+    BC, BCO and SQIL do not use PPO: they go to their own trainers, which write the same files.
     """
-    # config -> seed
     config.validate()
+    if config.method not in PPO_METHODS:  # BC, BCO, SQIL
+        from goalprox_tutorial.baselines import train_without_ppo  # baselines import this module
+
+        return train_without_ppo(config, out_dir, progress, on_evaluation, command)
+    # config -> seed
     threads = config.torch_threads or os.cpu_count() or 1
     torch.set_num_threads(threads)
     torch.manual_seed(config.seed)
@@ -443,7 +489,8 @@ def train(
             f"{demos.metadata['params'].get('coverage')}, expected {config.coverage}"
         )
     model = ActorCritic(
-        spec.state_shape, env.single_action_space, config.encoder, config.shared_encoder, config.normalize_obs
+        spec.state_shape, env.single_action_space, config.encoder, config.shared_encoder, config.normalize_obs,
+        config.policy_heads,
     )
     reward_source = make_reward_source(config, demos, generator)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5)
@@ -468,7 +515,7 @@ def train(
         }
         metrics.append(row)
         if out is not None:
-            _write_metrics(out / "metrics.csv", metrics)
+            write_metrics(out / "metrics.csv", metrics)
         return on_evaluation is not None and bool(on_evaluation(row))
 
     with autocast:

@@ -1,0 +1,161 @@
+"""GAIfO-s, GAIfO and GAIL: adversarial imitation as reward sources for Algorithm 1's loop.
+
+Not in a notebook yet; ``python -m goalprox_tutorial train --method gaifo-s`` (or ``gaifo``,
+``gail``) runs one. A discriminator D learns to tell expert transitions (label 1) from the
+agent's (label 0), and the policy is rewarded by log D - log(1 - D), which is exactly the logit of
+D (Finn et al. 2016, Fu et al. 2018; the reward form of the paper's appendix F.3):
+
+- GAIfO-s (the paper's state-only GAIfO): D(s'), the state the action led to;
+- GAIfO (Torabi et al. 2018, "Generative Adversarial Imitation from Observation"): D(s, s'), the
+  two grids stacked on the channel axis (8 channels on NAVIGATION);
+- GAIL (Ho and Ermon 2016): D(s, a), the one-hot action added as 4 constant planes. It is the only
+  one that uses the expert's actions; GAIfO-s and GAIfO get ``demos.without_actions()``.
+
+Settings, and why:
+
+- Network: the proximity function's, ``networks.EnsembleNetwork`` with one member -- the CNN
+  encoder (``TrainConfig.proximity_encoder``) + hidden 64, ReLU on grids; an MLP 64-64, tanh on
+  vector states (appendix F.2).
+- Adam, lr 1e-4, batch 32 (Table 3's baseline column for NAVIGATION).
+- Update, once per policy update (Table 3): one pass over the rollout's agent transitions in
+  minibatches of 32, each with 32 expert transitions drawn uniformly from all demonstrations;
+  binary cross-entropy, the expert and agent means summed. This is the standard GAIL update; the
+  authors' GAIfO only ever saw the first ~4 steps of each rollout.
+- Agent (s, s') are consecutive steps of one environment with the true s' (``Rollout.next_states``:
+  the final observation at an episode end), never a reset observation or another environment's
+  state. Expert pairs come from inside one demonstration; demonstrations end at the goal.
+- GAIfO-s scores s' rather than s: the action is then rewarded for the state it leads to, and
+  reaching the goal (every demonstration's last state) is rewarded, as Eq. 5 rewards f(s').
+  D is trained on the states it scores: expert s_1..s_T against the agent's s'.
+- Spectral normalisation (Miyato et al. 2018) of every layer with ``spectral_norm=True`` (the
+  paper's Figure 10); off by default, as in its main results.
+- PPO, reward normalisation, budget and evaluation are goal proximity's (``TrainConfig``), so
+  only the reward differs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torch.nn.utils.parametrizations import spectral_norm
+
+from goalprox_tutorial.baselines.common import expert_transitions, in_chunks, stack_pairs
+from goalprox_tutorial.demos import Demonstrations
+from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork
+from goalprox_tutorial.tasks import get_task
+from goalprox_tutorial.training import RewardSource, Rollout, TrainConfig
+
+USES_ACTIONS = {"gaifo-s": False, "gaifo": False, "gail": True}
+
+
+def action_planes(actions: torch.Tensor, num_actions: int, like: torch.Tensor) -> torch.Tensor:
+    """One-hot ``actions`` (B,) shaped like ``like`` (B, ..., C) with ``num_actions`` channels:
+    constant planes (B, H, W, A) for grid states, a vector (B, A) for vector states."""
+    one_hot = F.one_hot(actions.long(), num_actions).to(like.dtype)
+    return one_hot.reshape(len(actions), *[1] * (like.dim() - 2), num_actions).expand(*like.shape[:-1], num_actions)
+
+
+def discriminator_inputs(
+    method: str, states: torch.Tensor, next_states: torch.Tensor, actions: torch.Tensor | None, num_actions: int
+) -> torch.Tensor:
+    """What D of ``method`` reads for transitions (s, a, s'), each (B, ...): GAIfO-s s', GAIfO
+    (s, s') and GAIL (s, a), stacked on the last (channel) axis."""
+    if method == "gaifo-s":
+        return next_states
+    if method == "gaifo":
+        return stack_pairs(states, next_states)
+    if method == "gail":
+        return torch.cat([states, action_planes(actions, num_actions, states)], dim=-1)
+    raise ValueError(f"unknown discriminator method {method!r}; expected one of {list(USES_ACTIONS)}")
+
+
+def discriminator_loss(expert_logits: torch.Tensor, agent_logits: torch.Tensor) -> torch.Tensor:
+    """Binary cross-entropy, expert label 1 and agent label 0: -log D(expert) - log(1 - D(agent)),
+    each averaged over its batch (B_e,), (B_a,), then summed."""
+    return F.softplus(-expert_logits).mean() + F.softplus(agent_logits).mean()
+
+
+def spectral_normalize(network: nn.Module) -> nn.Module:
+    """Spectral normalisation of every convolution and (one-member) ensemble linear layer."""
+    for layer in list(network.modules()):
+        if isinstance(layer, nn.Conv2d):
+            spectral_norm(layer)
+        elif isinstance(layer, EnsembleLinear):
+            if layer.weight.shape[0] != 1:
+                raise ValueError("spectral normalisation here is for one-member networks")
+            spectral_norm(layer, dim=1)  # weight (1, in, out): the norm of the (in, out) matrix
+    return network
+
+
+class DiscriminatorReward(RewardSource):
+    """D of GAIfO-s, GAIfO or GAIL (``config.method``) and the reward log D - log(1 - D)."""
+
+    def __init__(self, demos: Demonstrations, config: TrainConfig, generator: torch.Generator) -> None:
+        if config.method not in USES_ACTIONS:
+            raise ValueError(f"unknown discriminator method {config.method!r}; expected one of {list(USES_ACTIONS)}")
+        self.method, self.config, self.generator = config.method, config, generator
+        if not USES_ACTIONS[self.method]:
+            demos = demos.without_actions()  # learning from observation: the actions never enter
+        expert = expert_transitions(demos)
+        self.num_actions = get_task(config.task).num_actions
+        self.expert_inputs = discriminator_inputs(
+            self.method, expert.states, expert.next_states, expert.actions, self.num_actions
+        )
+        input_shape = tuple(self.expert_inputs.shape[1:])
+        grid = len(input_shape) == 3
+        self.network = EnsembleNetwork(
+            input_shape, members=1, hidden=(64,) if grid else (64, 64), encoder=config.proximity_encoder,
+            activation=nn.ReLU if grid else nn.Tanh,
+        )
+        if config.spectral_norm:
+            spectral_normalize(self.network)
+        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.discriminator_lr)
+
+    def logits(self, inputs: torch.Tensor) -> torch.Tensor:
+        """log D - log(1 - D) for discriminator inputs (B, *input): (B,)."""
+        return self.network(inputs)[0].float()
+
+    def agent_inputs(self, rollout: Rollout) -> torch.Tensor:
+        """D's inputs for every transition of ``rollout``, (T * N, *input), with the true s'."""
+        return discriminator_inputs(
+            self.method, rollout.states.flatten(0, 1), rollout.next_states().flatten(0, 1),
+            rollout.actions.flatten(), self.num_actions,
+        )
+
+    def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
+        """log D - log(1 - D) of every transition, (T, N), in one batched sweep."""
+        self.network.eval()  # spectral normalisation: no power iteration while only scoring
+        logits = in_chunks(self.logits, self.agent_inputs(rollout))
+        self.network.train()
+        return logits.reshape(rollout.actions.shape), {"discriminator/agent_prob": torch.sigmoid(logits).mean().item()}
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        """One pass over the rollout's transitions, each minibatch with as many expert ones."""
+        agent = self.agent_inputs(rollout)
+        batch = self.config.discriminator_batch_size
+        order = torch.randperm(len(agent), generator=self.generator)
+        losses, expert_correct, agent_correct = [], [], []
+        for start in range(0, len(agent), batch):
+            agent_batch = agent[order[start : start + batch]]
+            expert_idx = torch.randint(len(self.expert_inputs), (len(agent_batch),), generator=self.generator)
+            logits = self.logits(torch.cat([self.expert_inputs[expert_idx], agent_batch]))  # one forward pass
+            expert_logits, agent_logits = logits[: len(expert_idx)], logits[len(expert_idx) :]
+            loss = discriminator_loss(expert_logits, agent_logits)
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            losses.append(loss.item())
+            expert_correct.append((expert_logits > 0).float().mean().item())
+            agent_correct.append((agent_logits < 0).float().mean().item())
+        return {
+            "discriminator/loss": float(np.mean(losses)),
+            "discriminator/expert_accuracy": float(np.mean(expert_correct)),
+            "discriminator/agent_accuracy": float(np.mean(agent_correct)),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"discriminator": self.network.state_dict()}

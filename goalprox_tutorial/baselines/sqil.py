@@ -1,0 +1,194 @@
+"""Soft Q imitation learning, SQIL (Reddy, Dragan and Levine 2020), for discrete actions.
+
+Not in a notebook yet; ``python -m goalprox_tutorial train --method sqil`` runs it. SQIL is soft
+Q-learning on a replay of the expert's transitions, rewarded 1, and the agent's own, rewarded 0,
+in balanced batches: the agent learns to reach demonstrated states and stay on demonstrated
+paths. It reads the expert's actions (learning from demonstration). Settings, and why:
+
+- Q network: the policy's CNN encoder (``encoder``) + hidden 64 with one Q per action
+  (``common.ActionNetwork``), the shape of PPO's policy network (CNN, FC 64, 4 outputs).
+- Policy: Boltzmann, pi(a|s) proportional to exp(Q(s, a) / alpha), alpha = ``sqil_temperature``
+  = 0.1 (untuned: rewards are 0 or 1 per step, so Q differs between actions by up to about 1, and
+  0.1 makes the policy clearly prefer the better action while still sampling among near-equal
+  ones); deterministic evaluation takes argmax Q.
+  Exploration is this policy alone: no action noise (the authors' SQIL inherited a 0.03 noise).
+- Target: the soft Bellman backup y = r + gamma (1 - terminated) alpha logsumexp(Qbar(s') / alpha),
+  squared error, gamma = ``ppo.gamma`` = 0.99, Qbar a Polyak average of Q (``sqil_target_tau`` =
+  0.005 per update). Reaching the goal terminates (no bootstrap); at the time limit the backup
+  uses the true final s'.
+- Replay: all expert transitions (reward 1) and a FIFO of the last 100k agent transitions
+  (``sqil_buffer_size``, reward 0); each batch is half expert, half agent (``sqil_batch_size`` =
+  128: 64 + 64). Updates start once the agent replay holds half a batch.
+- Update-to-data ratio: one update per batched step of the ``num_envs`` = 32 environments, so 4
+  replayed samples per environment step. PPO trains on each sample 4 times (4 epochs), so both
+  spend about 4 gradient samples per environment step, and SQIL's wall-clock per 1M steps stays
+  close to PPO's: measured on 16k steps, 1 thread, 2-core machine, SQIL took 1.2x the time of PPO
+  with the bfs-oracle reward (GAIfO-s: 1.6x). The paper's SQIL ran 48 h against 3 h for PPO.
+- Adam, lr 3e-4 (``sqil_lr``; untuned, a usual rate for Q-learning with Adam).
+- Evaluation every ``eval_interval * num_envs * num_steps`` steps (40,960), as the PPO methods.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from typing import Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torch.distributions import Categorical
+from tqdm.auto import tqdm
+
+from goalprox_tutorial.baselines.common import ActionNetwork, expert_transitions, load_training_demos, start_run
+from goalprox_tutorial.tasks import get_task, make_env
+from goalprox_tutorial.training import TrainConfig, TrainResult, collect_rollout
+
+
+class SoftQNetwork(nn.Module):
+    """Q(s, .) (B, A) for states (B, *state), and its Boltzmann policy at ``temperature``."""
+
+    def __init__(
+        self, state_shape: tuple[int, ...], num_actions: int, encoder: str = "spatial", temperature: float = 0.1
+    ) -> None:
+        super().__init__()
+        self.q = ActionNetwork(state_shape, num_actions, encoder)
+        self.temperature = temperature
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        return self.q(states)
+
+    def act(self, states: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """Actions (B,) (argmax Q if ``deterministic``, else sampled) and their log-probabilities."""
+        q_values = self(states)
+        dist = Categorical(logits=q_values / self.temperature)
+        actions = q_values.argmax(-1) if deterministic else dist.sample()
+        return actions, dist.log_prob(actions)
+
+
+class TransitionBuffer:
+    """FIFO replay of the last ``capacity`` transitions, all with the same ``reward``."""
+
+    def __init__(self, capacity: int, reward: float) -> None:
+        self.capacity, self.reward = capacity, reward
+        self.data: dict[str, torch.Tensor] = {}  # allocated at the first ``add``
+        self.size, self._next = 0, 0
+
+    def add(self, states: torch.Tensor, actions: torch.Tensor, next_states: torch.Tensor,
+            terminated: torch.Tensor) -> None:
+        """Append transitions: states, next_states (B, *state), actions (B,), terminated (B,) bool."""
+        batch = {"states": states, "actions": actions, "next_states": next_states, "terminated": terminated}
+        batch = {name: value[-self.capacity :] for name, value in batch.items()}
+        if not self.data:
+            self.data = {name: torch.zeros((self.capacity, *v.shape[1:]), dtype=v.dtype) for name, v in batch.items()}
+        slots = (self._next + torch.arange(len(batch["states"]))) % self.capacity
+        for name, value in batch.items():
+            self.data[name][slots] = value
+        self._next = int(slots[-1] + 1) % self.capacity
+        self.size = min(self.size + len(slots), self.capacity)
+
+    def sample(self, count: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+        """``count`` transitions drawn uniformly, with ``rewards`` (count,)."""
+        if self.size == 0:
+            raise RuntimeError("the buffer is empty")
+        idx = torch.randint(self.size, (count,), generator=generator)
+        return {**{name: value[idx] for name, value in self.data.items()}, "rewards": torch.full((count,), self.reward)}
+
+
+def balanced_batch(
+    expert: TransitionBuffer, agent: TransitionBuffer, batch_size: int, generator: torch.Generator
+) -> dict[str, torch.Tensor]:
+    """``batch_size`` transitions, the first half from the expert replay (reward 1), the rest from
+    the agent's (reward 0)."""
+    halves = expert.sample(batch_size // 2, generator), agent.sample(batch_size - batch_size // 2, generator)
+    return {name: torch.cat([halves[0][name], halves[1][name]]) for name in halves[0]}
+
+
+def soft_bellman_targets(
+    next_q: torch.Tensor, rewards: torch.Tensor, terminated: torch.Tensor, gamma: float, temperature: float
+) -> torch.Tensor:
+    """r + gamma (1 - terminated) V(s'), V(s') = temperature * logsumexp(Q(s', .) / temperature).
+    next_q (B, A); rewards, terminated (B,). Returns (B,)."""
+    soft_values = temperature * torch.logsumexp(next_q / temperature, dim=-1)
+    return rewards + gamma * (~terminated).float() * soft_values
+
+
+def sqil_loss(
+    q_network: SoftQNetwork, target_network: SoftQNetwork, batch: dict[str, torch.Tensor], gamma: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Squared soft Bellman error of Q(s, a) on ``batch`` against the target network's backup;
+    returns the loss and Q(s, a) (B,)."""
+    q_taken = q_network(batch["states"]).gather(1, batch["actions"].long()[:, None])[:, 0]
+    with torch.no_grad():
+        targets = soft_bellman_targets(
+            target_network(batch["next_states"]), batch["rewards"], batch["terminated"], gamma,
+            target_network.temperature,
+        )
+    return F.mse_loss(q_taken, targets), q_taken.detach()
+
+
+@torch.no_grad()
+def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """target <- (1 - tau) target + tau source, parameter by parameter."""
+    for target_param, param in zip(target.parameters(), source.parameters()):
+        target_param.lerp_(param, tau)
+
+
+def train_sqil(
+    config: TrainConfig, out_dir: str | os.PathLike | None = None, progress: bool = True,
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
+    command: str = "goalprox_tutorial.baselines.sqil.train_sqil(...)",
+) -> TrainResult:
+    """SQIL for ``config.total_steps`` environment steps; writes the files of ``training.train``."""
+    if config.sqil_batch_size < 2:
+        raise ValueError(f"sqil_batch_size must be at least 2 (half expert, half agent), got {config.sqil_batch_size}")
+    run = start_run(config, out_dir, command, on_evaluation)
+    demos = load_training_demos(config)
+    if demos.actions is None:
+        raise ValueError(f"SQIL needs the expert's actions; {config.demos_path()} has none")
+    data = expert_transitions(demos)
+    expert = TransitionBuffer(len(data.states), reward=1.0)
+    expert.add(data.states, data.actions, data.next_states, data.terminal)
+    agent = TransitionBuffer(config.sqil_buffer_size, reward=0.0)
+    spec = get_task(config.task)
+    env = make_env(config.task, num_envs=config.num_envs, max_steps=config.max_steps, coverage=1.0)
+    obs, _ = env.reset(seed=config.seed * 10_000)
+    q_network = SoftQNetwork(spec.state_shape, spec.num_actions, config.encoder, config.sqil_temperature)
+    target_network = copy.deepcopy(q_network).requires_grad_(False)
+    optimizer = torch.optim.Adam(q_network.parameters(), lr=config.sqil_lr)
+
+    eval_every = config.eval_interval * config.num_envs * config.num_steps  # as the PPO methods
+    batched_steps = config.total_steps // config.num_envs
+    half = config.sqil_batch_size // 2
+    run.evaluate(q_network, 0, {})
+    window: dict[str, list[float]] = {"losses/sqil": [], "sqil/q_expert": [], "sqil/q_agent": []}
+    successes = episodes = 0
+    bar = tqdm(total=batched_steps * config.num_envs, desc=f"sqil {config.task}", unit="step", unit_scale=True,
+               disable=not progress)
+    for step in range(1, batched_steps + 1):
+        with run.autocast:
+            rollout, obs = collect_rollout(env, q_network, obs, 1)  # one step of every environment
+            agent.add(rollout.states[0], rollout.actions[0], rollout.next_states()[0], rollout.terminated[0])
+            successes, episodes = successes + int(rollout.terminated.sum()), episodes + int(rollout.dones.sum())
+            if agent.size >= half:
+                batch = balanced_batch(expert, agent, config.sqil_batch_size, run.generator)
+                loss, q_taken = sqil_loss(q_network, target_network, batch, config.ppo.gamma)
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                polyak_update(target_network, q_network, config.sqil_target_tau)
+                window["losses/sqil"].append(loss.item())
+                window["sqil/q_expert"].append(q_taken[:half].mean().item())
+                window["sqil/q_agent"].append(q_taken[half:].mean().item())
+        bar.update(config.num_envs)
+        env_steps = step * config.num_envs
+        if env_steps // eval_every > (env_steps - config.num_envs) // eval_every or step == batched_steps:
+            logs = {name: float(np.mean(values)) for name, values in window.items() if values}
+            logs |= {"train/success_rate": successes / max(episodes, 1), "train/episodes": episodes}
+            if run.evaluate(q_network, env_steps, logs):
+                break
+            window = {name: [] for name in window}
+            successes = episodes = 0
+    bar.close()
+    return run.finish(q_network, {"target": target_network.state_dict()})

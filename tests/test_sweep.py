@@ -1,0 +1,75 @@
+"""The sweep and plot commands: resumable parallel runs, and the figure read back from files."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from goalprox_tutorial import experiments
+
+PASSED_ON = ["--num-envs", "8", "--num-steps", "16", "--eval-interval", "1", "--eval-episodes", "8",
+             "--encoder", "strided", "--proximity-encoder", "strided", "--bc-max-epochs", "2"]
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "goalprox_tutorial", *args], capture_output=True, text=True)
+
+
+def test_sweep_runs_every_method_then_skips_what_it_finished(tmp_path, capsys):
+    from goalprox_tutorial.__main__ import main
+
+    sweep = ["sweep", "--task", "navigation", "--methods", "gaifo-s,bc", "--coverages", "0.25", "--seeds", "0",
+             "--total-steps", "256", "--out", str(tmp_path), "--processes", "2", *PASSED_ON]
+    main(sweep)  # in this process; the runs in their own
+    assert "0 of 2 runs already finished; running 2, 2 at a time" in capsys.readouterr().out
+    runs = [experiments.run_dir("navigation", "cov0.25", method, 0, tmp_path) for method in ("gaifo-s", "bc")]
+    for run in runs:
+        config = json.loads((run / "config.json").read_text())
+        assert config["eval_episodes"] == 8 and config["torch_threads"] == 1 and config["total_steps"] == 256
+        assert (run / "final.json").is_file()
+    stamps = [(run / "final.json").stat().st_mtime_ns for run in runs]
+    main(sweep)
+    assert "2 of 2 runs already finished; running 0" in capsys.readouterr().out
+    assert [(run / "final.json").stat().st_mtime_ns for run in runs] == stamps
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--methods", "goalprox,magic"], "unknown method"),
+    (["--methods", "bc", "--seed", "3"], "sets ['--seed']"),
+    (["--methods", "bc", "--coverages", "0.3"], "no demonstration set"),
+])
+def test_sweep_rejects_bad_input_before_running_anything(tmp_path, flags, message):
+    done = cli("sweep", *flags, "--out", str(tmp_path))
+    assert done.returncode != 0 and message in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "navigation").exists()
+
+
+def write_run(root, setting, method, seed, completions):
+    run = experiments.run_dir("navigation", setting, method, seed, root)
+    run.mkdir(parents=True)
+    rows = "\n".join(f"{i * 1000},{i},{c},{c}" for i, c in enumerate(completions))
+    (run / "metrics.csv").write_text("env_steps,wall_time_s,goal_completion,goal_completion_deterministic\n" + rows)
+    (run / "final.json").write_text(json.dumps({"goal_completion": completions[-1]}))
+
+
+def test_curves_are_read_by_setting_and_method_and_plotted(tmp_path):
+    for seed in (0, 1):
+        write_run(tmp_path, "cov0.25", "gaifo-s", seed, [0.0, 0.1, 0.2])
+        write_run(tmp_path, "cov0.25", "bc", seed, [0.5 + 0.1 * seed])  # no interaction: one row
+        write_run(tmp_path, "cov1.0", "goalprox", seed, [0.0, 0.5, 0.9])
+    unfinished = experiments.run_dir("navigation", "cov1.0", "goalprox", 2, tmp_path)
+    unfinished.mkdir()
+    curves = experiments.load_curves(tmp_path / "navigation")
+    assert list(curves) == ["cov1.0", "cov0.25"]  # easy to hard
+    assert list(curves["cov0.25"]) == ["gaifo-s", "bc"]  # in training.METHODS order
+    assert len(curves["cov1.0"]["goalprox"]) == 2 and curves["cov0.25"]["bc"][1][0]["goal_completion"] == 0.6
+    figure = tmp_path / "figure.png"
+    done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(figure))
+    assert done.returncode == 0, done.stderr
+    assert figure.read_bytes().startswith(b"\x89PNG")
+
+
+def test_plot_of_nothing_says_so(tmp_path):
+    done = cli("plot", "--results", str(tmp_path), "--out", str(tmp_path / "figure.png"))
+    assert done.returncode != 0 and "no finished runs" in done.stderr
