@@ -143,6 +143,8 @@ def run_sweep(
     log(f"{len(runs) - len(todo)} of {len(runs)} runs already finished; running {len(todo)}, {processes} at a time")
 
     def execute(run: SweepRun) -> tuple[SweepRun, int, float]:
+        if run.finished:  # meanwhile, e.g. by another sweep over the same results
+            return run, 0, 0.0
         run.directory.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
         with open(run.directory / "train.log", "w") as output:
