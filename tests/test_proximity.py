@@ -76,6 +76,14 @@ def test_reward_clips_the_mean_and_penalises_uncertainty():
     np.testing.assert_allclose(reward, [1.0 - 0.0, 0.5 - 0.2 - 0.1], rtol=1e-6)
 
 
+def test_reward_without_clipping_uses_the_raw_means():
+    now, nxt, std = torch.tensor([-0.4, 0.5]), torch.tensor([-0.1, 1.3]), torch.tensor([0.0, 0.1])
+    unclipped = proximity_rewards(now, nxt, std, uncertainty_coef=0.5, clip=False)
+    torch.testing.assert_close(unclipped, torch.tensor([0.3, 0.75]))
+    clipped = proximity_rewards(now, nxt, std, uncertainty_coef=0.5)
+    torch.testing.assert_close(clipped, torch.tensor([0.0, 0.45]))
+
+
 def test_reward_telescopes_over_an_episode():
     means = torch.tensor([0.1, 0.3, 0.2, 0.9, 1.0])  # fbar along s_0 .. s_4
     rewards = proximity_rewards(means[:-1], means[1:], torch.zeros(4), 0.01)
