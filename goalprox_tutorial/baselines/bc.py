@@ -1,7 +1,7 @@
 """Behavioural cloning (BC; Pomerleau 1991): supervised learning of the expert's actions, with no
 environment interaction (a learning-from-demonstration baseline: it reads the actions).
 
-Not in a notebook yet; ``python -m goalprox_tutorial train --method bc`` runs it. BCO
+Introduced in ``notebooks/03b_baselines.ipynb``; ``python -m goalprox_tutorial train --method bc`` runs it. BCO
 (``bco.py``) reuses ``clone`` with inferred actions. Settings, and why:
 
 - Policy: PPO's ``ppo.ActorCritic`` with the run's policy settings (``encoder``, ``policy_heads``),

@@ -1,6 +1,6 @@
 """GAIfO-s, GAIfO and GAIL: adversarial imitation as reward sources for Algorithm 1's loop.
 
-Not in a notebook yet; ``python -m goalprox_tutorial train --method gaifo-s`` (or ``gaifo``,
+Introduced in ``notebooks/03b_baselines.ipynb``; ``python -m goalprox_tutorial train --method gaifo-s`` (or ``gaifo``,
 ``gail``) runs one. A discriminator D learns to tell expert transitions (label 1) from the
 agent's (label 0), and the policy is rewarded by log D - log(1 - D), which is exactly the logit of
 D (Finn et al. 2016, Fu et al. 2018; the reward form of the paper's appendix F.3):
