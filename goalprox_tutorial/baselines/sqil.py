@@ -1,8 +1,7 @@
 """Soft Q imitation learning, SQIL (Reddy, Dragan and Levine 2020), for discrete actions.
 
 Introduced in ``notebooks/03b_baselines.ipynb``; ``python -m goalprox_tutorial train --method sqil`` runs it.
-SQIL is soft
-Q-learning on a replay of the expert's transitions, rewarded 1, and the agent's own, rewarded 0,
+SQIL is soft Q-learning on a replay of the expert's transitions, rewarded 1, and the agent's own, rewarded 0,
 in balanced batches: the agent learns to reach demonstrated states and stay on demonstrated
 paths. It reads the expert's actions (learning from demonstration). Settings, and why:
 
