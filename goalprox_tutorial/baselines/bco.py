@@ -1,8 +1,7 @@
 """Behavioural cloning from observation, BCO(alpha) (Torabi, Warnell and Stone 2018).
 
 Introduced in ``notebooks/03b_baselines.ipynb``; ``python -m goalprox_tutorial train --method bco`` runs it.
-Learning from
-observation: the demonstrations' actions are removed (``demos.without_actions()``). The agent
+Learning from observation: the demonstrations' actions are removed (``demos.without_actions()``). The agent
 learns an inverse dynamics model I(a | s, s') from its own transitions, labels the demonstrations
 with the actions it infers, and clones those (``bc.clone``):
 
