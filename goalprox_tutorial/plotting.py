@@ -148,7 +148,8 @@ def plot_sweep(
         raise ValueError("no finished runs to plot")
     methods = list(dict.fromkeys(method for by_method in curves.values() for method in by_method))
     colors = colors or {method: f"C{i}" for i, method in enumerate(methods)}
-    fig, axes = plt.subplots(1, len(curves), figsize=(4.2 * len(curves), 3.6), sharey=True, squeeze=False)
+    width = max(4.2 * len(curves), 1.3 * len(methods) + 1.5)  # room for the title and the legend
+    fig, axes = plt.subplots(1, len(curves), figsize=(width, 3.8), sharey=True, squeeze=False)
     for ax, (setting, by_method) in zip(axes[0], curves.items()):
         plot_curves(by_method, key, ax=ax, title=setting_title(setting), colors=colors)
         ax.get_legend().remove()
@@ -158,8 +159,8 @@ def plot_sweep(
         ax.set_ylabel("")
     flat = {m for m in methods if all(len(run) == 1 for by_method in curves.values() for run in by_method.get(m, []))}
     handles = [Line2D([], [], color=colors[m], ls="--" if m in flat else "-", label=m) for m in methods]
-    fig.legend(handles=handles, loc="lower center", ncol=len(methods), frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(methods), 4), frameon=False)
     if title:
-        fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
+        fig.suptitle(title, fontsize="medium")
+    fig.tight_layout(rect=(0, 0.06 * (1 + (len(methods) - 1) // 4) + 0.04, 1, 1))
     return fig
