@@ -112,7 +112,7 @@ class ActorCritic(nn.Module):
       of the encoder, then a linear policy head and a linear value head, initialised
       orthogonally with gains 0.01 and sqrt(2) (so the first policy is close to uniform).
       Cheaper per update, but with the bfs-oracle reward it learned more slowly here (seed 0,
-      0.61 vs 0.82 goal completion at 0.8M steps), so it is not the default.
+      2 threads: 0.61 vs 0.88 goal completion at 0.8M steps), so it is not the default.
 
     With ``shared_encoder=True`` (default, as in the authors' code) actor and critic share the
     encoder, which halves the cost of an update; ``False`` gives each its own.

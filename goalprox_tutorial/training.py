@@ -36,7 +36,7 @@ from tqdm.auto import tqdm
 
 from goalprox_tutorial.artifacts import atomic_write, provenance
 from goalprox_tutorial.demos import Demonstrations, load_demos
-from goalprox_tutorial.evaluation import goal_completion
+from goalprox_tutorial.evaluation import Policy, goal_completion
 from goalprox_tutorial.experts import distances_from_states
 from goalprox_tutorial.ppo import ActorCritic, PPOConfig, RunningMeanStd, compute_gae, ppo_update
 from goalprox_tutorial.proximity import (
@@ -438,6 +438,96 @@ def write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
     atomic_write(path, buffer.getvalue())
 
 
+# --- a run: its files and its evaluations ------------------------------------------------------
+
+
+@dataclass
+class Run:
+    """A run in progress (made by ``start_run``): its config, output directory (or None),
+    precision context, random generator, provenance at the start, clock, and the metric rows
+    logged so far. ``train`` and the baselines without PPO evaluate and finish through it."""
+
+    config: TrainConfig
+    out: Path | None
+    autocast: contextlib.AbstractContextManager
+    generator: torch.Generator
+    started: dict[str, Any]
+    start_time: float
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None
+    metrics: list[dict[str, float]]
+
+    def evaluate(self, policy: Policy, env_steps: int, logs: dict[str, float]) -> bool:
+        """Goal completion of ``policy``, stochastic and deterministic, on the fixed evaluation
+        episodes; logs a row, rewrites ``metrics.csv``, returns True if ``on_evaluation`` asks to stop."""
+        env_params = {"max_steps": self.config.max_steps, "coverage": 1.0}
+        episodes, seed = self.config.eval_episodes, self.config.seed
+        with self.autocast:
+            stochastic = goal_completion(policy, self.config.task, env_params, episodes, False, seed)
+            greedy = goal_completion(policy, self.config.task, env_params, episodes, True, seed)
+        row = {
+            "env_steps": env_steps,
+            "wall_time_s": round(time.perf_counter() - self.start_time, 2),
+            "goal_completion": stochastic,
+            "goal_completion_deterministic": greedy,
+            **logs,
+        }
+        self.metrics.append(row)
+        if self.out is not None:
+            write_metrics(self.out / "metrics.csv", self.metrics)
+        return self.on_evaluation is not None and bool(self.on_evaluation(row))
+
+    def finish(
+        self, model: torch.nn.Module, checkpoint: dict[str, Any], reward_source: RewardSource | None = None
+    ) -> TrainResult:
+        """Write ``checkpoint.pt`` (``{"policy": model, **checkpoint, "config"}``, state dicts
+        only) and ``final.json``; return the result."""
+        result = TrainResult(model, reward_source or RewardSource(), self.metrics, self.config)
+        if self.out is not None:
+            buffer = io.BytesIO()
+            torch.save({"policy": model.state_dict(), **checkpoint, "config": self.config.to_dict()}, buffer)
+            atomic_write(self.out / "checkpoint.pt", buffer.getvalue())
+            summary = final_summary(result, self.started)
+            atomic_write(self.out / "final.json", json.dumps(summary, indent=2) + "\n")
+        return result
+
+
+def start_run(
+    config: TrainConfig, out_dir: str | os.PathLike | None, command: str,
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None,
+) -> Run:
+    """Validate, set threads, seed, pick the precision and take the provenance of a run; write
+    ``config.json``. Every trainer (``train`` and the baselines without PPO) starts here."""
+    config.validate()
+    torch.set_num_threads(config.torch_threads or os.cpu_count() or 1)
+    torch.manual_seed(config.seed)
+    # No weight cache: parameters change inside the autocast region (optimiser steps), and a
+    # cached bfloat16 copy would silently keep the old weights.
+    autocast = (
+        torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
+        if config.precision == "bf16" else contextlib.nullcontext()
+    )
+    out = Path(out_dir) if out_dir is not None else None
+    started = provenance(command)  # commit and date as the run starts
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write(out / "config.json", json.dumps(config.to_dict(), indent=2) + "\n")
+    return Run(
+        config, out, autocast, torch.Generator().manual_seed(config.seed), started, time.perf_counter(),
+        on_evaluation, [],
+    )
+
+
+def load_training_demos(config: TrainConfig) -> Demonstrations:
+    """The run's demonstrations (``config.demos_path()``), checked to be at ``config.coverage``."""
+    demos = load_demos(config.demos_path(), task=config.task)
+    if demos.metadata["params"].get("coverage") != config.coverage:
+        raise ValueError(
+            f"{config.demos_path()} holds demonstrations at coverage "
+            f"{demos.metadata['params'].get('coverage')}, expected {config.coverage}"
+        )
+    return demos
+
+
 def train(
     config: TrainConfig,
     out_dir: str | os.PathLike | None = None,
@@ -460,67 +550,26 @@ def train(
         from goalprox_tutorial.baselines import train_without_ppo  # baselines import this module
 
         return train_without_ppo(config, out_dir, progress, on_evaluation, command)
-    # config -> seed
-    threads = config.torch_threads or os.cpu_count() or 1
-    torch.set_num_threads(threads)
-    torch.manual_seed(config.seed)
-    generator = torch.Generator().manual_seed(config.seed)
-    # No weight cache: parameters change inside the autocast region (optimiser steps), and a
-    # cached bfloat16 copy would silently keep the old weights.
-    autocast = (
-        torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
-        if config.precision == "bf16" else contextlib.nullcontext()
-    )
-    started = provenance(command)  # commit and date as the run starts
-    out = Path(out_dir) if out_dir is not None else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write(out / "config.json", json.dumps(config.to_dict(), indent=2) + "\n")
+    run = start_run(config, out_dir, command, on_evaluation)
 
     # env -> networks -> reward source -> optimisers
     spec = get_task(config.task)
-    env_params = {"max_steps": config.max_steps, "coverage": 1.0}
-    env = make_env(config.task, num_envs=config.num_envs, **env_params)
+    env = make_env(config.task, num_envs=config.num_envs, max_steps=config.max_steps, coverage=1.0)
     obs, _ = env.reset(seed=config.seed * 10_000)
-    demos = load_demos(config.demos_path(), task=config.task)
-    if demos.metadata["params"].get("coverage") != config.coverage:
-        raise ValueError(
-            f"{config.demos_path()} holds demonstrations at coverage "
-            f"{demos.metadata['params'].get('coverage')}, expected {config.coverage}"
-        )
+    demos = load_training_demos(config)
     model = ActorCritic(
         spec.state_shape, env.single_action_space, config.encoder, config.shared_encoder, config.normalize_obs,
         config.policy_heads,
     )
-    reward_source = make_reward_source(config, demos, generator)
+    reward_source = make_reward_source(config, demos, run.generator)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5)
     normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else None
 
     steps_per_update = config.num_envs * config.num_steps
     num_updates = config.total_steps // steps_per_update
-    metrics: list[dict[str, float]] = []
-    start_time = time.perf_counter()
-
-    def evaluate(update: int, logs: dict[str, float]) -> bool:
-        """Evaluate, log a row, and return True if ``on_evaluation`` asks to stop."""
-        with autocast:
-            stochastic = goal_completion(model, config.task, env_params, config.eval_episodes, False, config.seed)
-            greedy = goal_completion(model, config.task, env_params, config.eval_episodes, True, config.seed)
-        row = {
-            "env_steps": update * steps_per_update,
-            "wall_time_s": round(time.perf_counter() - start_time, 2),
-            "goal_completion": stochastic,
-            "goal_completion_deterministic": greedy,
-            **logs,
-        }
-        metrics.append(row)
-        if out is not None:
-            write_metrics(out / "metrics.csv", metrics)
-        return on_evaluation is not None and bool(on_evaluation(row))
-
-    with autocast:
+    with run.autocast:
         pretrain_logs = reward_source.pretrain()
-    evaluate(0, pretrain_logs)
+    run.evaluate(model, 0, pretrain_logs)
     bar = tqdm(total=num_updates * steps_per_update, desc=f"{config.method} {config.task}", unit="step",
                unit_scale=True, disable=not progress)
     logs: dict[str, float] = {}
@@ -528,7 +577,7 @@ def train(
         if config.ppo.anneal_lr:
             progress_fraction = (update - 1) * steps_per_update / (config.lr_schedule_steps or config.total_steps)
             optimizer.param_groups[0]["lr"] = config.ppo.learning_rate * max(1.0 - progress_fraction, 0.0)
-        with autocast:
+        with run.autocast:
             # roll out -> reward -> PPO update -> reward-source update
             rollout, obs = collect_rollout(env, model, obs, config.num_steps)
             if config.normalize_obs:
@@ -545,7 +594,7 @@ def train(
                 "log_probs": rollout.log_probs.flatten(0, 1), "advantages": advantages.flatten(),
                 "returns": returns.flatten(), "values": values.flatten(),
             }
-            ppo_logs = ppo_update(model, optimizer, batch, config.ppo, generator)
+            ppo_logs = ppo_update(model, optimizer, batch, config.ppo, run.generator)
             source_logs = reward_source.update(rollout)
         episodes = int(rollout.dones.sum())
         logs = {
@@ -556,22 +605,13 @@ def train(
         }
         bar.update(steps_per_update)
         if update % config.eval_interval == 0 or update == num_updates:
-            stop = evaluate(update, logs)
-            bar.set_postfix(goal_completion=f"{metrics[-1]['goal_completion']:.2f}")
+            stop = run.evaluate(model, update * steps_per_update, logs)
+            bar.set_postfix(goal_completion=f"{run.metrics[-1]['goal_completion']:.2f}")
             if stop:
                 break
     bar.close()
 
-    result = TrainResult(model, reward_source, metrics, config)
-    if out is not None:
-        buffer = io.BytesIO()
-        torch.save(
-            {"policy": model.state_dict(), "reward_source": reward_source.state_dict(), "config": config.to_dict()},
-            buffer,
-        )
-        atomic_write(out / "checkpoint.pt", buffer.getvalue())
-        atomic_write(out / "final.json", json.dumps(final_summary(result, started), indent=2) + "\n")
-    return result
+    return run.finish(model, {"reward_source": reward_source.state_dict()}, reward_source)
 
 
 def steps_to_reach(metrics: list[dict[str, float]], target: float) -> int | None:

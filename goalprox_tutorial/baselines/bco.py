@@ -47,13 +47,11 @@ from goalprox_tutorial.baselines.common import (
     ActionNetwork,
     expert_transitions,
     in_chunks,
-    load_training_demos,
     stack_pairs,
-    start_run,
 )
 from goalprox_tutorial.evaluation import Policy
 from goalprox_tutorial.tasks import get_task, make_env
-from goalprox_tutorial.training import TrainConfig, TrainResult, collect_rollout
+from goalprox_tutorial.training import TrainConfig, TrainResult, collect_rollout, load_training_demos, start_run
 
 
 class UniformPolicy:

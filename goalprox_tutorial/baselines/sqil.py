@@ -41,9 +41,9 @@ from torch import nn
 from torch.distributions import Categorical
 from tqdm.auto import tqdm
 
-from goalprox_tutorial.baselines.common import ActionNetwork, expert_transitions, load_training_demos, start_run
+from goalprox_tutorial.baselines.common import ActionNetwork, expert_transitions
 from goalprox_tutorial.tasks import get_task, make_env
-from goalprox_tutorial.training import TrainConfig, TrainResult, collect_rollout
+from goalprox_tutorial.training import TrainConfig, TrainResult, collect_rollout, load_training_demos, start_run
 
 
 class SoftQNetwork(nn.Module):
