@@ -44,8 +44,9 @@ def _command_line(argv: list[str]) -> str:
 
 def _demos(args: argparse.Namespace, argv: list[str]) -> None:
     start = time.perf_counter()
+    num_demos = TASKS[args.task].num_demos if args.num_demos is None else args.num_demos
     demos = collect_demos(
-        args.task, num_demos=args.num_demos, seed=args.seed, coverage=args.coverage,
+        args.task, num_demos=num_demos, seed=args.seed, coverage=args.coverage,
         max_steps=args.max_steps,
     )
     directory = save_demos(demos, args.out)
@@ -56,7 +57,11 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
 
 
 def _add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, prefix: str = "") -> None:
-    """One ``--flag`` per field of the frozen dataclass ``cls`` (booleans get ``--no-flag``)."""
+    """One ``--flag`` per field of the frozen dataclass ``cls`` (booleans get ``--no-flag``).
+
+    Flags default to None (not given), so the task's own defaults (``TrainConfig.for_task``) apply;
+    the help shows NAVIGATION's.
+    """
     defaults = cls()
     for f in dataclasses.fields(cls):
         if f.name == "ppo":  # nested: its fields get their own prefixed flags
@@ -64,18 +69,21 @@ def _add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, prefix: str
         default = getattr(defaults, f.name)
         flag = "--" + (prefix + f.name).replace("_", "-")
         if isinstance(default, bool):
-            parser.add_argument(flag, dest=prefix + f.name, action=argparse.BooleanOptionalAction, default=default)
+            parser.add_argument(flag, dest=prefix + f.name, action=argparse.BooleanOptionalAction, default=None,
+                                help=f"(NAVIGATION default: {default})")
         else:
-            parser.add_argument(flag, dest=prefix + f.name, type=type(default), default=default,
-                                help=f"(default: {default})")
+            parser.add_argument(flag, dest=prefix + f.name, type=type(default), default=None,
+                                help=f"(NAVIGATION default: {default})")
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The ``train`` flags given, over the task's defaults."""
     values: dict[str, Any] = vars(args)
-    ppo = PPOConfig(**{f.name: values[f"ppo_{f.name}"] for f in dataclasses.fields(PPOConfig)})
-    return TrainConfig(
-        **{f.name: values[f.name] for f in dataclasses.fields(TrainConfig) if f.name != "ppo"}, ppo=ppo
-    )
+    given = lambda name: values.get(name) is not None  # noqa: E731
+    ppo = {f.name: values[f"ppo_{f.name}"] for f in dataclasses.fields(PPOConfig) if given(f"ppo_{f.name}")}
+    overrides = {f.name: values[f.name] for f in dataclasses.fields(TrainConfig)
+                 if f.name not in ("ppo", "task") and given(f.name)}
+    return TrainConfig.for_task(values["task"] or TrainConfig.task, ppo=ppo, **overrides)
 
 
 def _train(args: argparse.Namespace, argv: list[str]) -> None:
@@ -151,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument("--task", required=True, choices=sorted(TASKS))
     demos.add_argument("--coverage", type=float, default=1.0,
                        help="fraction of start/goal cells the demonstrations may use, in (0, 1]")
-    demos.add_argument("--num-demos", type=int, default=250)
+    demos.add_argument("--num-demos", type=int, default=None, help="(default: the task's, Table 1)")
     demos.add_argument("--seed", type=int, default=0)
     demos.add_argument("--max-steps", type=int, default=None, help="episode length (task default)")
     demos.add_argument("--out", required=True, help="directory to write demos.npz and metadata.json")

@@ -22,12 +22,12 @@ import os
 import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from goalprox_tutorial.artifacts import atomic_write, versions
-from goalprox_tutorial.experts import bfs_expert_actions, shortest_distances
+from goalprox_tutorial.experts import bfs_expert_actions, maze_expert_actions, shortest_distances
 from goalprox_tutorial.tasks import get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
@@ -80,55 +80,93 @@ class Demonstrations:
 # --- collection -------------------------------------------------------------------------------
 
 
+MAZE_EXPERT_NOISE = 0.5  # std of the Gaussian action noise of the MAZE2D expert (authors' code)
+
+
+def _expert(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
+    """The expert of ``task`` for the freshly reset batch ``env``: a function obs -> actions for
+    every copy, and its description for the metadata."""
+    rng = np.random.default_rng(seed)
+    if task == "navigation":
+        distances = shortest_distances(env.walls, env.goal)  # the first episodes' layouts
+        return (lambda obs: bfs_expert_actions(distances, env.agent, rng)), {"expert": "bfs_shortest_path"}
+    if task == "maze2d":
+        return (lambda obs: maze_expert_actions(obs, MAZE_EXPERT_NOISE, rng)), {
+            "expert": "cell_shortest_path_pd_waypoints", "expert_noise": MAZE_EXPERT_NOISE,
+        }
+    raise ValueError(f"no expert for task {task!r}")
+
+
+def _first_episodes(
+    env: Any, act: Callable[[np.ndarray], np.ndarray], obs: np.ndarray
+) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+    """Play the current episode of every copy of ``env`` to its end with ``act``: the states
+    (T_i + 1, *state) and actions (T_i, ...) of each, and whether it reached the goal (N,)."""
+    n = len(obs)
+    observations, actions = [obs], []
+    finished = np.zeros(n, dtype=bool)
+    succeeded = np.zeros(n, dtype=bool)
+    lengths = np.zeros(n, dtype=np.int64)
+    while not finished.all():
+        action = act(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        done = terminated | truncated
+        expand = done.reshape((-1,) + (1,) * (obs.ndim - 1))
+        observations.append(np.where(expand, info["final_obs"], obs) if done.any() else obs)
+        actions.append(action)
+        ending = done & ~finished
+        lengths[ending] = len(actions)
+        succeeded |= terminated & ending
+        finished |= done
+    stacked_obs = np.stack(observations, axis=1)  # (N, max T + 1, *state_shape)
+    stacked_actions = np.stack(actions, axis=1)
+    return ([stacked_obs[i, : lengths[i] + 1] for i in range(n)],
+            [stacked_actions[i, : lengths[i]] for i in range(n)], succeeded)
+
+
 def collect_demos(
     task: str, num_demos: int, seed: int, coverage: float = 1.0, max_steps: int | None = None
 ) -> Demonstrations:
-    """Collect ``num_demos`` expert demonstrations of ``task`` at ``coverage``.
+    """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``.
 
-    Demonstration ``i`` is the first episode of environment seed ``seed + i``: all of them are
-    played at once in one batched environment. Every trajectory ends at its goal (the expert is
-    optimal, so a truncated episode is an error, not a demonstration).
+    Episodes are the first episode of environment seeds ``seed, seed + 1, ...``, played
+    ``num_demos`` at a time in one batched environment; only episodes that reach the goal are
+    kept, in seed order, until there are ``num_demos`` (NAVIGATION's BFS expert is optimal, so
+    there a failure is an error). Every trajectory ends at its goal.
     """
     spec = get_task(task)
     if num_demos < 1:
         raise ValueError(f"num_demos must be at least 1, got {num_demos}")
     max_steps = spec.default_max_steps if max_steps is None else max_steps
-    env = make_env(task, num_envs=num_demos, coverage=coverage, max_steps=max_steps)
-    obs, _ = env.reset(seed=seed)
-    rng = np.random.default_rng(seed)  # breaks ties between equally short paths
-    distances = shortest_distances(env.walls, env.goal)
-
-    observations, actions = [obs], []
-    finished = np.zeros(num_demos, dtype=bool)
-    lengths = np.zeros(num_demos, dtype=np.int64)
-    while not finished.all():
-        action = bfs_expert_actions(distances, env.agent, rng)
-        obs, _, terminated, truncated, info = env.step(action)
-        done = (terminated | truncated).reshape((-1,) + (1,) * (obs.ndim - 1))
-        observations.append(np.where(done, info["final_obs"], obs) if done.any() else obs)
-        actions.append(action)
-        if (truncated & ~finished).any():
+    env = make_env(task, num_envs=num_demos, coverage=coverage, max_steps=max_steps, **spec.demo_params)
+    kept_obs: list[np.ndarray] = []
+    kept_actions: list[np.ndarray] = []
+    played = 0
+    while len(kept_obs) < num_demos:
+        obs, _ = env.reset(seed=seed + played)
+        act, expert = _expert(task, env, seed + played)
+        observations, actions, succeeded = _first_episodes(env, act, obs)
+        if task == "navigation" and not succeeded.all():
             raise RuntimeError("the expert failed to reach a goal within the time limit")
-        lengths[terminated & ~finished] = len(actions)
-        finished |= terminated
-    stacked_obs = np.stack(observations, axis=1)  # (num_demos, max T + 1, *state_shape)
-    stacked_actions = np.stack(actions, axis=1)
+        kept_obs += [o for o, ok in zip(observations, succeeded) if ok]
+        kept_actions += [a for a, ok in zip(actions, succeeded) if ok]
+        played += num_demos
+        if played >= 10 * num_demos and len(kept_obs) < num_demos:
+            raise RuntimeError(f"the expert reached the goal in only {len(kept_obs)} of {played} episodes")
     metadata = {
         "task": task,
         "params": env.params,
         "seed": int(seed),
-        "expert": "bfs_shortest_path",
+        **expert,
+        "episodes_played": played,
+        "state_layout": list(spec.state_layout),
         "command": (
             f"python -m goalprox_tutorial demos --task {task} --coverage {coverage:g} "
             f"--num-demos {num_demos} --seed {seed}"
             + ("" if max_steps == spec.default_max_steps else f" --max-steps {max_steps}")
         ),
     }
-    return Demonstrations(
-        observations=[stacked_obs[i, : lengths[i] + 1] for i in range(num_demos)],
-        actions=[stacked_actions[i, : lengths[i]] for i in range(num_demos)],
-        metadata=metadata,
-    )
+    return Demonstrations(kept_obs[:num_demos], kept_actions[:num_demos], metadata)
 
 
 # --- save and load ----------------------------------------------------------------------------
@@ -140,7 +178,9 @@ def _to_arrays(demos: Demonstrations) -> dict[str, np.ndarray]:
         "lengths": demos.lengths,
     }
     if demos.actions is not None:
-        arrays["actions"] = np.concatenate(demos.actions).astype(np.int64)
+        actions = np.concatenate(demos.actions)
+        # discrete actions as int64, continuous ones as float32
+        arrays["actions"] = actions.astype(np.int64 if np.issubdtype(actions.dtype, np.integer) else np.float32)
     return arrays
 
 

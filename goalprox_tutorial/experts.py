@@ -1,12 +1,17 @@
-"""Experts that produce the demonstrations. NAVIGATION: breadth-first search (appendix F.1).
+"""Experts that produce the demonstrations (appendix F.1), each on a batch of environments at once.
 
-Introduced in ``notebooks/01_demonstrations.ipynb``. Everything works on a batch of grids at once.
+Introduced in ``notebooks/01_demonstrations.ipynb``.
+
+- NAVIGATION: breadth-first search over the grid, ``bfs_expert_actions``.
+- MAZE2D: shortest path over the maze's cells + a PD controller towards the next cell
+  (``maze_expert_actions``), the waypoint planner of D4RL's maze2d datasets.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from goalprox_tutorial.tasks import maze2d
 from goalprox_tutorial.tasks.navigation import (
     ACTION_DELTAS,
     AGENT,
@@ -77,3 +82,55 @@ def distances_from_states(states: np.ndarray) -> np.ndarray:
     walls = states[..., WALL].astype(bool)
     goal, agent = channel_cells(states, GOAL), channel_cells(states, AGENT)
     return shortest_distances(walls, goal)[np.arange(len(states)), agent[:, 0], agent[:, 1]]
+
+
+# --- MAZE2D: shortest path over cells + PD waypoint control ----------------------------------
+
+
+def maze_next_cells() -> np.ndarray:
+    """``next[g, c]``: the free cell to go to from free cell ``c`` on a shortest path to free
+    cell ``g`` (indices into ``maze2d.FREE_CELLS``; ``next[g, g] = g``). (26, 26) int64.
+
+    BFS over the 4-connected free cells; among equally short moves the first in ``ACTION_DELTAS``
+    order is taken, so the plan is fixed.
+    """
+    walls = np.broadcast_to(maze2d.MAZE_MAP == 1, (maze2d.NUM_FREE_CELLS, *maze2d.MAZE_MAP.shape))
+    distances = shortest_distances(walls, maze2d.FREE_CELLS)  # (26 goals, 8, 8)
+    moves = bfs_expert_actions(
+        np.repeat(distances, maze2d.NUM_FREE_CELLS, axis=0), np.tile(maze2d.FREE_CELLS, (maze2d.NUM_FREE_CELLS, 1))
+    ).reshape(maze2d.NUM_FREE_CELLS, maze2d.NUM_FREE_CELLS)
+    following = maze2d.FREE_CELLS[None] + ACTION_DELTAS[moves]  # (26, 26, 2)
+    nxt = maze2d.free_cell_index(following)
+    on_goal = np.eye(maze2d.NUM_FREE_CELLS, dtype=bool)
+    return np.where(on_goal, np.arange(maze2d.NUM_FREE_CELLS)[:, None], nxt)
+
+
+MAZE_NEXT_CELLS = maze_next_cells()
+MAZE_GAINS = (10.0, 1.0)  # PD gains (p, d) of D4RL's waypoint controller
+
+
+def maze_expert_actions(
+    states: np.ndarray, noise: float = 0.0, rng: np.random.Generator | None = None
+) -> np.ndarray:
+    """Waypoint actions (N, 2) in [-1, 1] for MAZE2D states (N, 6).
+
+    The target is the centre of the next cell on a shortest path to the goal's cell, or the goal
+    itself once in its cell; the action is ``p * (target - position) - d * velocity``, plus
+    Gaussian noise of std ``noise`` (drawn from ``rng``), clipped to [-1, 1].
+    """
+    states = np.asarray(states, dtype=np.float64)
+    position, velocity, goal = states[:, 0:2], states[:, 2:4], states[:, 4:6]
+    here = maze2d.free_cell_index(maze2d.position_cells(position))
+    goal_cell = maze2d.free_cell_index(maze2d.position_cells(goal))
+    if (here < 0).any() or (goal_cell < 0).any():
+        raise ValueError("a position or goal lies outside the free cells of the maze")
+    nxt = MAZE_NEXT_CELLS[goal_cell, here]
+    target = np.where((nxt == goal_cell)[:, None] & (here == goal_cell)[:, None], goal,
+                      maze2d.cell_centres(maze2d.FREE_CELLS[nxt]))
+    p, d = MAZE_GAINS
+    actions = p * (target - position) - d * velocity
+    if noise > 0:
+        if rng is None:
+            raise ValueError("noise > 0 needs an rng")
+        actions = actions + rng.normal(0.0, noise, size=actions.shape)
+    return np.clip(actions, -1.0, 1.0)

@@ -55,6 +55,18 @@ DISCRIMINATOR_METHODS = ("gaifo-s", "gaifo", "gail")  # reward sources in baseli
 PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, "bfs-oracle")
 METHODS = (*PPO_METHODS, "bc", "bco", "sqil")  # the last three have their own trainers in baselines/
 
+# Tables 2 and 3 for the tasks other than NAVIGATION, whose settings are TrainConfig's defaults.
+# PPO: Table 2's 3e-4 (NAVIGATION keeps the authors' 1e-3, see PPOConfig), 10 epochs x 32
+# minibatches, entropy 0.001, state normalisation on. Proximity: batch 128, 4,096 expert and
+# agent states per online update (authors' code); discriminators: batch 128.
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "maze2d": {
+        "max_steps": 400, "normalize_obs": True, "proximity_batch_size": 128, "online_samples": 4096,
+        "discriminator_batch_size": 128,
+        "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
+    },
+}
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -128,6 +140,15 @@ class TrainConfig:
         return cls(**overrides)
 
     @classmethod
+    def for_task(cls, task: str, ppo: dict[str, Any] | None = None, **overrides: Any) -> TrainConfig:
+        """Tables 2-3 for ``task`` (``TASK_DEFAULTS`` over the NAVIGATION defaults), then
+        ``overrides``; ``ppo`` overrides single PPO fields."""
+        get_task(task)
+        settings = {**TASK_DEFAULTS.get(task, {}), **overrides}
+        ppo_settings = {**settings.pop("ppo", {}), **(ppo or {})}
+        return cls(task=task, ppo=PPOConfig(**ppo_settings), **settings)
+
+    @classmethod
     def fast(cls, **overrides: Any) -> TrainConfig:
         """A few minutes on 2 CPU cores: the first 300k steps of a 2M-step run (same learning-rate
         schedule), with smaller evaluations."""
@@ -172,7 +193,7 @@ class Rollout:
     """
 
     states: torch.Tensor
-    actions: torch.Tensor  # (T, N)
+    actions: torch.Tensor  # (T, N) discrete, (T, N, action_dim) continuous
     log_probs: torch.Tensor  # (T, N)
     terminated: torch.Tensor  # (T, N) bool: goal reached
     truncated: torch.Tensor  # (T, N) bool: time limit
@@ -242,7 +263,7 @@ def evaluate_states(
     """
     states = rollout.all_states()
     scores = torch.cat([fn(states[i : i + chunk]).float() for i in range(0, len(states), chunk)], dim=-1)
-    steps, envs = rollout.actions.shape
+    steps, envs = rollout.actions.shape[:2]
     now = scores[..., : steps * envs].reshape(*scores.shape[:-1], steps, envs)
     following = torch.empty_like(now)
     following[..., :-1, :] = now[..., 1:, :]

@@ -123,7 +123,7 @@ class DiscriminatorReward(RewardSource):
         """D's inputs for every transition of ``rollout``, (T * N, *input), with the true s'."""
         return discriminator_inputs(
             self.method, rollout.states.flatten(0, 1), rollout.next_states().flatten(0, 1),
-            rollout.actions.flatten(), self.num_actions,
+            rollout.actions.flatten(0, 1), self.num_actions,
         )
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
@@ -131,7 +131,8 @@ class DiscriminatorReward(RewardSource):
         self.network.eval()  # spectral normalisation: no power iteration while only scoring
         logits = in_chunks(self.logits, self.agent_inputs(rollout))
         self.network.train()
-        return logits.reshape(rollout.actions.shape), {"discriminator/agent_prob": torch.sigmoid(logits).mean().item()}
+        agent_prob = torch.sigmoid(logits).mean().item()
+        return logits.reshape(rollout.actions.shape[:2]), {"discriminator/agent_prob": agent_prob}
 
     def update(self, rollout: Rollout) -> dict[str, float]:
         """One pass over the rollout's transitions, each minibatch with as many expert ones."""

@@ -10,31 +10,66 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import gymnasium as gym
+import numpy as np
 from gymnasium.vector import VectorEnv
 
-from goalprox_tutorial.tasks import navigation
+from goalprox_tutorial.tasks import maze2d, navigation
 
 
 @dataclass(frozen=True)
 class TaskSpec:
-    """What the rest of the package needs to know about a task."""
+    """What the rest of the package needs to know about a task.
+
+    ``state_layout`` names the entries of the state's last axis (NAVIGATION: the one-hot channels
+    of every cell; vector tasks: every index); it is stored in demonstration metadata.
+    ``action_space`` is one copy's; ``knob`` the generalisation setting ("coverage" or "noise").
+    """
 
     name: str
     state_shape: tuple[int, ...]
-    num_actions: int  # discrete action count
+    state_layout: tuple[str, ...]
+    action_space: gym.Space
     default_max_steps: int
+    num_demos: int  # demonstrations per setting (Table 1)
+    demo_params: dict[str, Any]  # environment parameters for collecting demonstrations
+    knob: str
     make_vec: Callable[..., VectorEnv]
     make_single: Callable[..., gym.Env]
+
+    @property
+    def discrete(self) -> bool:
+        return isinstance(self.action_space, gym.spaces.Discrete)
+
+    @property
+    def num_actions(self) -> int:
+        """Discrete tasks: the number of actions; continuous ones: the action dimension."""
+        return int(self.action_space.n) if self.discrete else int(self.action_space.shape[0])
 
 
 TASKS: dict[str, TaskSpec] = {
     "navigation": TaskSpec(
         name="navigation",
         state_shape=navigation.STATE_SHAPE,
-        num_actions=navigation.NUM_ACTIONS,
+        state_layout=navigation.CHANNEL_NAMES,
+        action_space=gym.spaces.Discrete(navigation.NUM_ACTIONS),
         default_max_steps=navigation.DEFAULT_MAX_STEPS,
+        num_demos=250,
+        demo_params={},
+        knob="coverage",
         make_vec=navigation.NavigationVecEnv,
         make_single=navigation.NavigationEnv,
+    ),
+    "maze2d": TaskSpec(
+        name="maze2d",
+        state_shape=maze2d.STATE_SHAPE,
+        state_layout=maze2d.STATE_LAYOUT,
+        action_space=gym.spaces.Box(-1.0, 1.0, shape=maze2d.ACTION_SHAPE, dtype=np.float32),
+        default_max_steps=maze2d.DEFAULT_MAX_STEPS,
+        num_demos=100,
+        demo_params={"terminate_on_success": True},  # each demonstration ends at its goal
+        knob="coverage",
+        make_vec=maze2d.Maze2DVecEnv,
+        make_single=maze2d.Maze2DEnv,
     ),
 }
 
@@ -50,7 +85,7 @@ def get_task(name: str) -> TaskSpec:
 def make_env(name: str, num_envs: int = 1, seed: int | None = None, **params: Any) -> VectorEnv:
     """A batched environment of task ``name`` with ``num_envs`` copies.
 
-    ``params`` are the task's own (NAVIGATION: ``coverage``, ``max_steps``). With ``seed`` the
+    ``params`` are the task's own (NAVIGATION, MAZE2D: ``coverage``, ``max_steps``). With ``seed`` the
     copies are seeded ``seed, seed + 1, ...`` and already reset.
     """
     return get_task(name).make_vec(num_envs=num_envs, seed=seed, **params)

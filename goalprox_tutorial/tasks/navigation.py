@@ -29,6 +29,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from goalprox_tutorial.tasks.counter_random import episode_random_integers
+
 GRID_SIZE = 19
 WALL_INDEX = 9  # the inner walls lie on this row and this column
 NUM_CHANNELS = 4
@@ -86,35 +88,6 @@ def validate_coverage(coverage: float) -> float:
     if not 0.0 < coverage <= 1.0:
         raise ValueError(f"coverage must be in (0, 1], got {coverage}")
     return coverage
-
-
-# --- counter-based random numbers ------------------------------------------------------------
-
-_MASK64 = np.uint64(0xFFFFFFFFFFFFFFFF)
-
-
-def _splitmix64(x: np.ndarray) -> np.ndarray:
-    """The splitmix64 mixing function, elementwise on uint64 arrays (wrap-around is intended)."""
-    with np.errstate(over="ignore"):
-        z = x + np.uint64(0x9E3779B97F4A7C15)
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        return z ^ (z >> np.uint64(31))
-
-
-def episode_random_integers(
-    seeds: np.ndarray, episodes: np.ndarray, bounds: tuple[int, ...]
-) -> np.ndarray:
-    """Integers ``draws[i, j]`` uniform in ``[0, bounds[j])``, a pure function of (seed, episode).
-
-    seeds, episodes: shape (N,) non-negative integers. Returns int64 of shape (N, len(bounds)).
-    """
-    key = _splitmix64(_splitmix64(np.asarray(seeds, dtype=np.uint64)) ^ np.asarray(episodes, dtype=np.uint64))
-    draws = np.empty((len(key), len(bounds)), dtype=np.int64)
-    for j, bound in enumerate(bounds):  # a loop over the few draws, not over copies
-        bits = _splitmix64(key ^ _splitmix64(np.full_like(key, j + 1))) >> np.uint64(11)  # 53 bits
-        draws[:, j] = (bits % np.uint64(bound)).astype(np.int64)
-    return draws
 
 
 # --- the dynamics, as functions of arrays -----------------------------------------------------

@@ -1,0 +1,353 @@
+"""MAZE2D: a point mass in the D4RL ``maze2d-medium`` maze (appendix F.1, Table 1), batched.
+
+Introduced in ``notebooks/01_demonstrations.ipynb``.
+
+The maze is gymnasium-robotics' ``PointMaze_Medium`` (the D4RL layout): an 8x8 grid of unit
+cells whose border and 18 inner cells are walls, leaving 26 free cells. Cell (row, col) has its
+centre at ``x = col + 0.5 - 4``, ``y = 4 - (row + 0.5)``. The agent is a ball of radius 0.1 on two
+slide joints, pushed by two motors (gear 100); the physics is gymnasium-robotics' own MuJoCo model.
+
+State (6,) float32, ``STATE_LAYOUT``: position x, y; velocity vx, vy; goal x, y.
+Action (2,) in [-1, 1]: the motor commands along x and y (the paper's "velocity" control: the
+force sets the ball's velocity, clipped to [-5, 5] before each step as gymnasium-robotics does).
+
+Episode: start and goal are the centres of a start cell and a (different) goal cell, each moved by
+uniform noise in [-0.25, 0.25] per axis (gymnasium-robotics' ``position_noise_range``). The ball
+is at the goal when within ``SUCCESS_DISTANCE`` = 0.5 of it (the authors' code; gymnasium-robotics
+uses 0.45). Episodes last ``max_steps`` = 400 steps (the paper shortened maze2d-medium's 600).
+
+- Training and evaluation (``terminate_on_success=False``, the authors' code): an episode never
+  ends early, and it is a success if the ball is at the goal at its last step -- so the agent
+  must reach the goal *and stay*. (Counting any visit would be far easier: a random policy
+  touches the goal in about a fifth of the episodes.) ``info["success"]`` is set on the last
+  step only; ``info["at_goal"]`` on every step.
+- Demonstrations (``terminate_on_success=True``): the episode ends when the goal is reached, so
+  every demonstration ends at its goal state (as the authors cut theirs at the first success).
+
+Coverage (SPEC §2): two independent fixed permutations of the 26 free cells, the first
+``ceil(coverage * 26)`` of one for starts and of the other for goals (so 25% = 7 start and 7
+goal cells, nested across coverages). Agent training and evaluation always use 100%.
+
+Batching: all copies are stepped by one ``mujoco.rollout`` call (C code, no Python loop over
+copies) from their (qpos, qvel) state; random starts and goals are counter-based
+(``counter_random``), so N copies seeded ``seed`` are N single environments seeded
+``seed, seed + 1, ...``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from mujoco import rollout
+
+from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
+
+# gymnasium-robotics.envs.maze.maps.MEDIUM_MAZE (1 = wall), copied so the task is readable here
+MAZE_MAP = np.array([
+    [1, 1, 1, 1, 1, 1, 1, 1],
+    [1, 0, 0, 1, 1, 0, 0, 1],
+    [1, 0, 0, 1, 0, 0, 0, 1],
+    [1, 1, 0, 0, 0, 1, 1, 1],
+    [1, 0, 0, 1, 0, 0, 0, 1],
+    [1, 0, 1, 0, 0, 1, 0, 1],
+    [1, 0, 0, 0, 1, 0, 0, 1],
+    [1, 1, 1, 1, 1, 1, 1, 1],
+], dtype=np.int64)
+FREE_CELLS = np.argwhere(MAZE_MAP == 0)  # (26, 2) of (row, col), row-major
+NUM_FREE_CELLS = len(FREE_CELLS)
+STATE_LAYOUT = ("x", "y", "vx", "vy", "goal_x", "goal_y")
+STATE_SHAPE = (len(STATE_LAYOUT),)
+ACTION_SHAPE = (2,)
+DEFAULT_MAX_STEPS = 400
+SUCCESS_DISTANCE = 0.5
+POSITION_NOISE = 0.25
+MAX_SPEED = 5.0
+COVERAGE_SEEDS = (0, 1)  # the permutations of free cells for starts and for goals
+_CENTRE = MAZE_MAP.shape[0] / 2
+
+
+def validate_coverage(coverage: float) -> float:
+    """Return ``coverage`` as a float, or raise if it is not in (0, 1]."""
+    coverage = float(coverage)
+    if not 0.0 < coverage <= 1.0:
+        raise ValueError(f"coverage must be in (0, 1], got {coverage}")
+    return coverage
+
+
+def cell_centres(cells: np.ndarray) -> np.ndarray:
+    """(..., 2) cells (row, col) -> (..., 2) positions (x, y) of their centres."""
+    cells = np.asarray(cells, dtype=np.float64)
+    return np.stack([cells[..., 1] + 0.5 - _CENTRE, _CENTRE - (cells[..., 0] + 0.5)], axis=-1)
+
+
+def position_cells(positions: np.ndarray) -> np.ndarray:
+    """(..., 2) positions (x, y) -> (..., 2) int64 cells (row, col) that contain them."""
+    positions = np.asarray(positions, dtype=np.float64)
+    col = np.floor(positions[..., 0] + _CENTRE)
+    row = np.floor(_CENTRE - positions[..., 1])
+    return np.stack([row, col], axis=-1).astype(np.int64)
+
+
+def free_cell_index(cells: np.ndarray) -> np.ndarray:
+    """(..., 2) cells -> (...) their index into ``FREE_CELLS`` (-1 for a wall cell)."""
+    table = np.full(MAZE_MAP.shape, -1, dtype=np.int64)
+    table[FREE_CELLS[:, 0], FREE_CELLS[:, 1]] = np.arange(NUM_FREE_CELLS)
+    cells = np.clip(np.asarray(cells), 0, MAZE_MAP.shape[0] - 1)
+    return table[cells[..., 0], cells[..., 1]]
+
+
+def coverage_cells(coverage: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices into ``FREE_CELLS`` of the start cells and of the goal cells at ``coverage``:
+    the first ``ceil(coverage * 26)`` of two fixed permutations (seeds ``COVERAGE_SEEDS``),
+    each returned sorted, int64 (k,)."""
+    coverage = validate_coverage(coverage)
+    count = math.ceil(round(coverage * NUM_FREE_CELLS, 9))
+    starts, goals = (np.random.default_rng(s).permutation(NUM_FREE_CELLS)[:count] for s in COVERAGE_SEEDS)
+    if count == 1 and starts[0] == goals[0]:
+        raise ValueError(f"coverage={coverage} leaves one start cell equal to the one goal cell")
+    return np.sort(starts), np.sort(goals)
+
+
+def sample_episodes(
+    seeds: np.ndarray, episodes: np.ndarray, start_cells: np.ndarray, goal_cells: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal positions (N, 2) of episode ``episodes[i]`` of the copy seeded ``seeds[i]``.
+
+    The start cell is uniform over ``start_cells``, the goal cell uniform over the ``goal_cells``
+    other than the start cell (indices into ``FREE_CELLS``); each position is its cell centre
+    plus uniform noise in [-0.25, 0.25]^2.
+    """
+    u = episode_random_uniforms(seeds, episodes, 6)
+    start = start_cells[np.minimum((u[:, 0] * len(start_cells)).astype(np.int64), len(start_cells) - 1)]
+    # goal: uniform over the goal cells without the start cell, at position p if it is one of them
+    is_goal = goal_cells[None, :] == start[:, None]  # (N, k_g)
+    p = np.where(is_goal.any(axis=1), is_goal.argmax(axis=1), len(goal_cells))
+    choices = len(goal_cells) - is_goal.sum(axis=1)
+    j = np.minimum((u[:, 1] * choices).astype(np.int64), choices - 1)
+    goal = goal_cells[j + (j >= p)]
+    noise = (u[:, 2:6] * 2 - 1) * POSITION_NOISE
+    return (cell_centres(FREE_CELLS[start]) + noise[:, :2], cell_centres(FREE_CELLS[goal]) + noise[:, 2:])
+
+
+@functools.cache
+def _point_maze(render_mode: str | None = None) -> Any:
+    """gymnasium-robotics' PointMazeEnv on the medium maze: its MuJoCo model and renderer."""
+    from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
+
+    return PointMazeEnv(maze_map=MAZE_MAP.tolist(), render_mode=render_mode, continuing_task=False)
+
+
+def maze_model() -> mujoco.MjModel:
+    """The MuJoCo model of the maze (walls, floor and the ball), built once per process."""
+    return _point_maze().model
+
+
+def step_physics(qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One physics step of every copy: qpos, qvel (N, 2) and actions (N, 2) -> new qpos, qvel.
+
+    As gymnasium-robotics' ``PointEnv.step``: clip the action to [-1, 1] and the velocity to
+    [-5, 5], then one MuJoCo step (dt 0.01), all copies in one ``mujoco.rollout`` call.
+    """
+    model = maze_model()
+    n = len(qpos)
+    state = np.zeros((n, 1 + 2 + 2))  # mjSTATE_FULLPHYSICS here: time, qpos, qvel
+    state[:, 1:3] = qpos
+    state[:, 3:5] = np.clip(qvel, -MAX_SPEED, MAX_SPEED)
+    control = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0).reshape(n, 1, 2)
+    out, _ = rollout.rollout(model, _rollout_data(), state, control, nstep=1)
+    return out[:, 0, 1:3], out[:, 0, 3:5]
+
+
+@functools.cache
+def _rollout_data() -> mujoco.MjData:
+    return mujoco.MjData(maze_model())
+
+
+def _observation_space() -> gym.spaces.Box:
+    return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
+
+
+class Maze2DVecEnv(VectorEnv):
+    """``num_envs`` copies of MAZE2D stepped together (one ``mujoco.rollout`` call per step).
+
+    The ``gymnasium.vector.VectorEnv`` interface of ``navigation.NavigationVecEnv``: SAME_STEP
+    autoreset with the true last observation in ``info["final_obs"]`` (where ``info["_final_obs"]``),
+    ``info["success"]`` (num_envs,) bool, ``reset(seed=s)`` seeds copy ``i`` with ``s + i``.
+    The attributes ``qpos``, ``qvel``, ``goal`` (num_envs, 2) hold the simulator state.
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        coverage: float = 1.0,
+        max_steps: int = DEFAULT_MAX_STEPS,
+        terminate_on_success: bool = False,
+        seed: int | None = None,
+        autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
+    ) -> None:
+        if autoreset_mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
+            raise ValueError(f"autoreset_mode must be SAME_STEP or DISABLED, got {autoreset_mode}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        if max_steps < 1:
+            raise ValueError(f"max_steps must be at least 1, got {max_steps}")
+        self.metadata = {"autoreset_mode": autoreset_mode, "render_modes": []}
+        self.num_envs = int(num_envs)
+        self.coverage = validate_coverage(coverage)
+        self.max_steps = int(max_steps)
+        self.terminate_on_success = bool(terminate_on_success)
+        self.start_cells, self.goal_cells = coverage_cells(self.coverage)
+        self.single_observation_space = _observation_space()
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
+        self._seeds = np.zeros(num_envs, dtype=np.uint64)
+        self._episodes = np.zeros(num_envs, dtype=np.uint64)
+        self._needs_reset = True
+        if seed is not None:
+            self.reset(seed=seed)
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """The parameters that define this task, as stored with demonstrations."""
+        return {
+            "coverage": self.coverage, "max_steps": self.max_steps, "terminate_on_success": self.terminate_on_success,
+            "coverage_seeds": list(COVERAGE_SEEDS), "success_distance": SUCCESS_DISTANCE,
+        }
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Start a new episode in every copy. Returns obs (num_envs, 6) and info."""
+        if seed is None:
+            if self._needs_reset:  # never seeded: fresh entropy, as gymnasium does
+                entropy = np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0]
+                self._seeds = entropy + np.arange(self.num_envs, dtype=np.uint64)
+                self._episodes[:] = 0
+            else:
+                self._episodes += np.uint64(1)
+        else:
+            seeds = np.arange(self.num_envs) + seed if np.isscalar(seed) else np.asarray(seed)
+            if seeds.shape != (self.num_envs,) or (seeds < 0).any():
+                raise ValueError(f"seed must be a non-negative int or {self.num_envs} of them")
+            self._seeds = seeds.astype(np.uint64)
+            self._episodes[:] = 0
+        self._needs_reset = False
+        self.qpos = np.zeros((self.num_envs, 2))
+        self.qvel = np.zeros((self.num_envs, 2))
+        self.goal = np.zeros((self.num_envs, 2))
+        self.elapsed_steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._start_episodes(np.ones(self.num_envs, dtype=bool))
+        return self._observe(), {}
+
+    def _start_episodes(self, which: np.ndarray) -> None:
+        start, goal = sample_episodes(self._seeds[which], self._episodes[which], self.start_cells, self.goal_cells)
+        self.qpos[which], self.qvel[which], self.goal[which] = start, 0.0, goal
+        self.elapsed_steps[which] = 0
+
+    def _observe(self) -> np.ndarray:
+        return np.concatenate([self.qpos, self.qvel, self.goal], axis=1).astype(np.float32)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Push every ball by ``actions`` (num_envs, 2) in [-1, 1] (clipped)."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != (self.num_envs, 2) or not np.isfinite(actions).all():
+            raise ValueError(f"actions must be finite, of shape ({self.num_envs}, 2), got shape {actions.shape}")
+        self.qpos, self.qvel = step_physics(self.qpos, self.qvel, actions)
+        self.elapsed_steps += 1
+        at_goal = np.linalg.norm(self.qpos - self.goal, axis=1) <= SUCCESS_DISTANCE
+        terminated = at_goal if self.terminate_on_success else np.zeros(self.num_envs, dtype=bool)
+        truncated = ~terminated & (self.elapsed_steps >= self.max_steps)
+        success = terminated if self.terminate_on_success else at_goal & truncated
+        obs = self._observe()
+        info: dict[str, Any] = {"success": success, "at_goal": at_goal}
+        done = terminated | truncated
+        if done.any() and self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
+            info["final_obs"] = obs.copy()
+            info["_final_obs"] = done
+            self._episodes[done] += np.uint64(1)
+            self._start_episodes(done)
+            obs[done] = self._observe()[done]
+        return obs, at_goal.astype(np.float32), terminated, truncated, info
+
+
+class Maze2DEnv(gym.Env):
+    """A single MAZE2D environment (``gymnasium.Env``), the same dynamics as one batch copy.
+
+    ``render()`` (``render_mode="rgb_array"``) draws the maze with gymnasium-robotics' renderer
+    (needs ``MUJOCO_GL=osmesa`` or ``egl`` without a display; see ``goalprox_tutorial.rendering``).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self, coverage: float = 1.0, max_steps: int = DEFAULT_MAX_STEPS, terminate_on_success: bool = False,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self._batch = Maze2DVecEnv(1, coverage, max_steps, terminate_on_success, autoreset_mode=AutoresetMode.DISABLED)
+        self.observation_space = _observation_space()
+        self.action_space = self._batch.single_action_space
+        self._episode_over = False
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return self._batch.params
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        obs, _ = self._batch.reset(seed=seed)
+        self._episode_over = False
+        return obs[0], {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self._episode_over:
+            raise RuntimeError("the episode is over: call reset()")
+        obs, reward, terminated, truncated, info = self._batch.step(np.asarray(action, dtype=np.float64)[None])
+        self._episode_over = bool(terminated[0] or truncated[0])
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), {
+            "success": bool(info["success"][0]), "at_goal": bool(info["at_goal"][0]),
+        }
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        return render_states(self._batch._observe())[0]
+
+
+def render_states(states: np.ndarray, width: int = 240, height: int = 240) -> np.ndarray:
+    """RGB frames (N, height, width, 3) uint8 of MAZE2D states (N, 6): the ball and the goal
+    (red) in the maze, seen from above, drawn by MuJoCo."""
+    env = _point_maze("rgb_array")
+    renderer = _renderer(width, height)
+    model, data = env.model, env.data
+    frames = []
+    for state in np.asarray(states, dtype=np.float64):  # a loop over frames to draw, not a simulation
+        data.qpos[:2], data.qvel[:2] = state[:2], state[2:4]
+        model.site_pos[env.target_site_id, :2] = state[4:6]
+        mujoco.mj_forward(model, data)
+        renderer.update_scene(data, camera=_top_camera())
+        frames.append(renderer.render().copy())
+    return np.stack(frames)
+
+
+@functools.cache
+def _renderer(width: int, height: int) -> mujoco.Renderer:
+    return mujoco.Renderer(_point_maze("rgb_array").model, height=height, width=width)
+
+
+@functools.cache
+def _top_camera() -> mujoco.MjvCamera:
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = (0.0, 0.0, 0.0)
+    camera.distance, camera.elevation, camera.azimuth = 11.0, -90.0, 90.0
+    return camera
