@@ -21,6 +21,7 @@ from typing import Callable
 from goalprox_tutorial.baselines.bc import train_bc
 from goalprox_tutorial.baselines.bco import train_bco
 from goalprox_tutorial.baselines.sqil import train_sqil
+from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.training import TrainConfig, TrainResult
 
 TRAINERS = {"bc": train_bc, "bco": train_bco, "sqil": train_sqil}
@@ -34,4 +35,6 @@ def train_without_ppo(
     """Run BC, BCO or SQIL (``config.method``) with the arguments of ``training.train``."""
     if config.method not in TRAINERS:
         raise ValueError(f"{config.method!r} is not a method with its own trainer; expected one of {list(TRAINERS)}")
+    if config.method in ("bco", "sqil") and not get_task(config.task).discrete:
+        raise ValueError(f"{config.method} is implemented for discrete actions (NAVIGATION) only, not {config.task!r}")
     return TRAINERS[config.method](config, out_dir, progress, on_evaluation, command)

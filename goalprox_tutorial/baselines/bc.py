@@ -27,7 +27,6 @@ import os
 from dataclasses import dataclass
 from typing import Callable
 
-import gymnasium as gym
 import numpy as np
 import torch
 from tqdm.auto import tqdm
@@ -42,7 +41,7 @@ def policy_network(config: TrainConfig) -> ActorCritic:
     """The PPO methods' policy network, with the settings of ``config``."""
     spec = get_task(config.task)
     return ActorCritic(
-        spec.state_shape, gym.spaces.Discrete(spec.num_actions), encoder=config.encoder,
+        spec.state_shape, spec.action_space, encoder=config.encoder,
         shared_encoder=config.shared_encoder, normalize_obs=config.normalize_obs, heads=config.policy_heads,
     )
 

@@ -23,7 +23,7 @@ from goalprox_tutorial.networks import EnsembleMLP, GridEncoder
 class ExpertTransitions:
     """All demonstration transitions stacked, K = sum_i T_i of them.
 
-    states, next_states (K, *state); actions (K,) or None (learning from observation);
+    states, next_states (K, *state); actions (K,) or (K, action_dim), or None (learning from observation);
     terminal (K,) bool: the step that reached the goal; trajectory (K,) the demonstration index.
     """
 
@@ -44,7 +44,7 @@ def expert_transitions(demos: Demonstrations) -> ExpertTransitions:
     return ExpertTransitions(
         states=torch.as_tensor(np.concatenate([o[:-1] for o in demos.observations])),
         next_states=torch.as_tensor(np.concatenate([o[1:] for o in demos.observations])),
-        actions=None if demos.actions is None else torch.as_tensor(np.concatenate(demos.actions)).long(),
+        actions=None if demos.actions is None else _action_tensor(np.concatenate(demos.actions)),
         terminal=torch.as_tensor(terminal),
         trajectory=torch.as_tensor(np.repeat(np.arange(len(demos)), lengths)),
     )
@@ -75,6 +75,12 @@ class ActionNetwork(nn.Module):
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         features = self.encoder(inputs) if self.encoder is not None else inputs.float()[None]
         return self.head(features)[0].float()
+
+
+def _action_tensor(actions: np.ndarray) -> torch.Tensor:
+    """Discrete actions as int64 (K,), continuous ones as float32 (K, action_dim)."""
+    tensor = torch.as_tensor(actions)
+    return tensor.long() if np.issubdtype(actions.dtype, np.integer) else tensor.float()
 
 
 @torch.no_grad()

@@ -8,8 +8,9 @@ D (Finn et al. 2016, Fu et al. 2018; the reward form of the paper's appendix F.3
 - GAIfO-s (the paper's state-only GAIfO): D(s'), the state the action led to;
 - GAIfO (Torabi et al. 2018, "Generative Adversarial Imitation from Observation"): D(s, s'), the
   two grids stacked on the channel axis (8 channels on NAVIGATION);
-- GAIL (Ho and Ermon 2016): D(s, a), the one-hot action added as 4 constant planes. It is the only
-  one that uses the expert's actions; GAIfO-s and GAIfO get ``demos.without_actions()``.
+- GAIL (Ho and Ermon 2016): D(s, a), on NAVIGATION the one-hot action added as 4 constant planes,
+  on vector tasks the action appended to the state. It is the only one that uses the expert's
+  actions; GAIfO-s and GAIfO get ``demos.without_actions()``.
 
 Settings, and why:
 
@@ -69,6 +70,9 @@ def discriminator_inputs(
     if method == "gaifo":
         return stack_pairs(states, next_states)
     if method == "gail":
+        if actions.is_floating_point():  # continuous actions (B, action_dim), next to vector states
+            # as executed: every continuous task here clips its actions to [-1, 1], as the demos are
+            return torch.cat([states.float(), actions.float().clamp(-1.0, 1.0)], dim=-1)
         return torch.cat([states, action_planes(actions, num_actions, states)], dim=-1)
     raise ValueError(f"unknown discriminator method {method!r}; expected one of {list(USES_ACTIONS)}")
 

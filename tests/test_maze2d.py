@@ -1,0 +1,307 @@
+"""MAZE2D: maze geometry, coverage subsets, episodes (no early end, success at the last step),
+batch == singles, seeding, the expert, the committed demonstrations and the CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+from helpers import DEMOS_ROOT, REPO_ROOT
+
+from goalprox_tutorial import load_demos, make_env, make_single_env
+from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
+from goalprox_tutorial.experts import MAZE_NEXT_CELLS, maze_expert_actions
+from goalprox_tutorial.tasks import get_task
+from goalprox_tutorial.tasks import maze2d as mz
+
+# D4RL maze2d-medium, written out here on purpose (1 = wall)
+MEDIUM = [
+    "########",
+    "#..##..#",
+    "#..#...#",
+    "##...###",
+    "#..#...#",
+    "#.#..#.#",
+    "#...#..#",
+    "########",
+]
+
+
+def test_the_maze_is_d4rl_medium_with_26_free_cells():
+    expected = np.array([[c == "#" for c in row] for row in MEDIUM], dtype=np.int64)
+    np.testing.assert_array_equal(mz.MAZE_MAP, expected)
+    assert mz.NUM_FREE_CELLS == 26 == len(mz.FREE_CELLS)
+
+
+def test_cell_centres_and_back():
+    # gymnasium-robotics: x = (col + 0.5) - 4, y = 4 - (row + 0.5)
+    np.testing.assert_allclose(mz.cell_centres([[1, 1], [6, 6]]), [[-2.5, 2.5], [2.5, -2.5]])
+    np.testing.assert_array_equal(mz.position_cells(mz.cell_centres(mz.FREE_CELLS) + [0.49, -0.49]), mz.FREE_CELLS)
+    assert (mz.free_cell_index(mz.FREE_CELLS) == np.arange(26)).all()
+    assert mz.free_cell_index(np.array([0, 0])) == -1
+
+
+def test_the_model_is_gymnasium_robotics_point_maze():
+    model = mz.maze_model()
+    assert model.nq == 2 and model.nv == 2 and model.nu == 2
+    assert model.opt.timestep == pytest.approx(0.01)
+
+
+# --- coverage ---------------------------------------------------------------------------------
+
+
+def test_coverage_subsets_sizes_nesting_and_independence():
+    sizes = {c: tuple(len(x) for x in mz.coverage_cells(c)) for c in (1.0, 0.75, 0.5, 0.25)}
+    assert sizes == {1.0: (26, 26), 0.75: (20, 20), 0.5: (13, 13), 0.25: (7, 7)}
+    for small, large in ((0.25, 0.5), (0.5, 0.75), (0.75, 1.0)):
+        for a, b in zip(mz.coverage_cells(small), mz.coverage_cells(large)):
+            assert set(a) <= set(b)
+    starts, goals = mz.coverage_cells(0.25)
+    assert set(starts) != set(goals)  # two independent permutations
+
+
+@pytest.mark.parametrize("coverage", [0.0, -0.5, 1.01, float("nan")])
+def test_bad_coverage_raises(coverage):
+    with pytest.raises(ValueError, match=r"\(0, 1\]"):
+        mz.Maze2DVecEnv(coverage=coverage)
+
+
+def test_starts_and_goals_stay_in_their_cells():
+    env = mz.Maze2DVecEnv(2000, coverage=0.25, seed=3)
+    starts, goals = mz.coverage_cells(0.25)
+    start_cells = mz.free_cell_index(mz.position_cells(env.qpos))
+    goal_cells = mz.free_cell_index(mz.position_cells(env.goal))
+    assert set(start_cells) == set(starts) and set(goal_cells) == set(goals)
+    assert (start_cells != goal_cells).all()
+    offset = env.qpos - mz.cell_centres(mz.FREE_CELLS[start_cells])
+    assert np.abs(offset).max() <= mz.POSITION_NOISE and np.abs(offset).max() > 0.2
+    assert (env.qvel == 0).all()
+
+
+# --- episodes ---------------------------------------------------------------------------------
+
+
+def test_state_layout_and_spaces():
+    env = make_env("maze2d", num_envs=3, seed=0)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (3, 6) and obs.dtype == np.float32
+    assert mz.STATE_LAYOUT == ("x", "y", "vx", "vy", "goal_x", "goal_y")
+    np.testing.assert_allclose(obs[:, 0:2], env.qpos, atol=1e-6)
+    np.testing.assert_allclose(obs[:, 4:6], env.goal, atol=1e-6)
+    spec = get_task("maze2d")
+    assert spec.state_shape == (6,) and spec.num_actions == 2 and not spec.discrete
+    assert spec.state_layout == mz.STATE_LAYOUT
+
+
+def test_no_early_end_and_success_only_at_the_last_step():
+    env = mz.Maze2DVecEnv(1, max_steps=30, seed=0)
+    env.qpos[:] = env.goal  # on the goal, standing still
+    for t in range(1, 31):
+        obs, reward, terminated, truncated, info = env.step(np.zeros((1, 2)))
+        assert not terminated[0] and info["at_goal"][0] and reward[0] == 1.0
+        assert truncated[0] == (t == 30) and info["success"][0] == (t == 30)
+    # autoreset in the same step: a new start, the last state in final_obs
+    assert info["_final_obs"][0]
+    final = info["final_obs"][0]
+    assert np.linalg.norm(final[:2] - final[4:6]) <= mz.SUCCESS_DISTANCE
+    assert env.elapsed_steps[0] == 0 and not np.allclose(env.qpos[0], final[:2])
+
+
+def test_leaving_the_goal_before_the_end_is_no_success():
+    env = mz.Maze2DVecEnv(1, max_steps=20, seed=0)
+    env.qpos[:] = env.goal
+    for t in range(20):
+        if t == 10:  # at the goal for 10 steps, then somewhere else
+            env.qpos[:] = mz.cell_centres(mz.FREE_CELLS[mz.free_cell_index(mz.position_cells(env.goal[0])) - 3])
+        _, _, _, truncated, info = env.step(np.zeros((1, 2)))
+        assert info["at_goal"][0] == (t < 10) and not info["success"][0]
+    assert truncated[0]
+
+
+def test_demo_episodes_end_at_the_goal():
+    env = mz.Maze2DVecEnv(1, seed=0, terminate_on_success=True)
+    env.qpos[:] = env.goal + [0.3, 0.0]
+    _, _, terminated, truncated, info = env.step(np.zeros((1, 2)))
+    assert terminated[0] and info["success"][0] and not truncated[0]
+
+
+def test_actions_and_velocities_are_clipped_as_in_gymnasium_robotics():
+    a = mz.Maze2DVecEnv(1, seed=0)
+    b = mz.Maze2DVecEnv(1, seed=0)
+    a.step(np.array([[5.0, -7.0]]))
+    b.step(np.array([[1.0, -1.0]]))
+    np.testing.assert_array_equal(a.qvel, b.qvel)
+    env = mz.Maze2DVecEnv(1, seed=0)
+    for _ in range(400):
+        env.step(np.array([[1.0, 0.0]]))
+        env.qpos[:] = [0.5, 0.5]  # keep it in the open so that it only accelerates
+    assert np.abs(env.qvel).max() <= mz.MAX_SPEED + 0.5
+
+
+def test_walls_stop_the_ball():
+    env = mz.Maze2DVecEnv(1, seed=0)
+    env.qpos[:] = mz.cell_centres([1, 1])  # top-left free cell: walls above and to the left
+    for _ in range(300):
+        env.step(np.array([[-1.0, 1.0]]))
+    assert (mz.position_cells(env.qpos) == [1, 1]).all()
+
+
+def test_batch_equals_single_envs_step_for_step():
+    batch = mz.Maze2DVecEnv(5, seed=10)
+    singles = [mz.Maze2DVecEnv(1, seed=10 + i) for i in range(5)]
+    rng = np.random.default_rng(0)
+    for _ in range(450):  # through an autoreset
+        actions = rng.uniform(-1, 1, (5, 2))
+        obs, _, _, truncated, _ = batch.step(actions)
+        for i, env in enumerate(singles):
+            single_obs, _, _, single_truncated, _ = env.step(actions[i : i + 1])
+            np.testing.assert_array_equal(single_obs[0], obs[i])
+            assert single_truncated[0] == truncated[i]
+
+
+def test_same_seed_same_episodes_and_different_seeds_differ():
+    a, _ = make_env("maze2d", num_envs=4).reset(seed=5)
+    b, _ = make_env("maze2d", num_envs=4).reset(seed=5)
+    c, _ = make_env("maze2d", num_envs=4).reset(seed=6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    np.testing.assert_array_equal(a[1:], c[:-1])  # copy i is seed + i
+
+
+def test_step_before_reset_and_bad_actions_raise():
+    env = mz.Maze2DVecEnv(2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((2, 2)))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\(2, 2\)"):
+        env.step(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.full((2, 2), np.nan))
+
+
+def test_check_env_passes():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(make_single_env("maze2d"), skip_render_check=True)
+
+
+def test_disabled_autoreset_keeps_the_final_state():
+    env = mz.Maze2DVecEnv(1, max_steps=3, seed=0, autoreset_mode=AutoresetMode.DISABLED)
+    for _ in range(3):
+        obs, *_ = env.step(np.zeros((1, 2)))
+    assert env.elapsed_steps[0] == 3
+    np.testing.assert_allclose(obs[0, :2], env.qpos[0], atol=1e-6)
+
+
+# --- the expert -------------------------------------------------------------------------------
+
+
+def test_next_cells_follow_shortest_paths():
+    # from every cell, following next cells reaches every goal in exactly the BFS distance
+    for goal in range(26):
+        for start in range(26):
+            cell, steps = start, 0
+            while cell != goal:
+                nxt = MAZE_NEXT_CELLS[goal, cell]
+                assert np.abs(mz.FREE_CELLS[nxt] - mz.FREE_CELLS[cell]).sum() == 1  # a neighbour
+                cell, steps = nxt, steps + 1
+                assert steps <= 26
+    assert (np.diag(MAZE_NEXT_CELLS) == np.arange(26)).all()
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.5])
+def test_the_expert_reaches_and_holds_the_goal_on_fresh_seeds(noise):
+    env = mz.Maze2DVecEnv(300, seed=123_456)  # training episodes: success = at the goal at the end
+    obs, _ = env.reset(seed=123_456)
+    rng = np.random.default_rng(0)
+    for _ in range(mz.DEFAULT_MAX_STEPS):
+        obs, _, _, truncated, info = env.step(maze_expert_actions(obs, noise, rng))
+    assert truncated.all()
+    assert info["success"].mean() >= 0.95
+
+
+def test_expert_rejects_states_outside_the_maze():
+    with pytest.raises(ValueError, match="outside"):
+        maze_expert_actions(np.array([[10.0, 10.0, 0, 0, 0.5, 0.5]]))
+
+
+# --- demonstrations ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("coverage", [1.0, 0.75, 0.5, 0.25])
+def test_committed_maze_demos(coverage):
+    demos = load_demos(DEMOS_ROOT / f"maze2d_cov{coverage}", task="maze2d")
+    meta = demos.metadata
+    assert len(demos) == 100 and demos.state_shape == (6,)
+    assert meta["state_layout"] == list(mz.STATE_LAYOUT)
+    assert meta["params"]["coverage"] == coverage and meta["params"]["terminate_on_success"]
+    assert meta["versions"]["mujoco"]
+    starts, goals = mz.coverage_cells(coverage)
+    for states, actions in zip(demos.observations, demos.actions):
+        assert actions.shape == (len(states) - 1, 2) and actions.dtype == np.float32
+        assert np.abs(actions).max() <= 1.0
+        assert mz.free_cell_index(mz.position_cells(states[0, :2])) in starts
+        assert mz.free_cell_index(mz.position_cells(states[0, 4:6])) in goals
+        assert np.linalg.norm(states[-1, :2] - states[-1, 4:6]) <= mz.SUCCESS_DISTANCE  # ends at the goal
+        assert (np.linalg.norm(states[:-1, :2] - states[:-1, 4:6], axis=1) > mz.SUCCESS_DISTANCE).all()
+
+
+def test_cli_regenerates_the_committed_half_set_byte_for_byte(tmp_path):
+    reference = DEMOS_ROOT / "maze2d_cov0.5"
+    meta = json.loads((reference / METADATA_FILE).read_text())
+    args = meta["command"].split()[1:]
+    done = subprocess.run([sys.executable, *args, "--out", str(tmp_path / "regen")], cwd=REPO_ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
+    new_meta = json.loads((tmp_path / "regen" / METADATA_FILE).read_text())
+    new_meta.pop("versions"), meta.pop("versions")
+    assert new_meta == meta
+
+
+# --- training ---------------------------------------------------------------------------------
+
+
+def test_maze_settings_are_tables_2_and_3():
+    from goalprox_tutorial.training import TrainConfig
+
+    config = TrainConfig.for_task("maze2d")
+    assert (config.max_steps, config.normalize_obs, config.proximity_batch_size, config.online_samples) == (
+        400, True, 128, 4096)
+    assert (config.ppo.epochs, config.ppo.minibatches, config.ppo.entropy_coef, config.ppo.learning_rate) == (
+        10, 32, 0.001, 3e-4)
+    assert config.uncertainty_coef == 0.01 and config.proximity_lr == 1e-3 and config.agent_buffer_size == 4096
+    assert TrainConfig.for_task("maze2d", max_steps=100, ppo={"epochs": 3}).ppo.epochs == 3
+    assert TrainConfig.for_task("navigation") == TrainConfig()
+
+
+@pytest.mark.parametrize("method", ["goalprox", "gaifo-s", "gail", "bc"])
+def test_cli_trains_maze2d(tmp_path, method):
+    out = tmp_path / method
+    done = subprocess.run(
+        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", "maze2d", "--method", method,
+         "--coverage", "0.5", "--seed", "0", "--total-steps", "4096", "--eval-episodes", "8",
+         "--torch-threads", "1", "--ppo-epochs", "1", "--out", str(out), "--quiet"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    config = json.loads((out / "config.json").read_text())
+    assert config["task"] == "maze2d" and config["max_steps"] == 400 and config["ppo"]["epochs"] == 1
+    assert config["ppo"]["minibatches"] == 32  # the task's default where no flag is given
+    final = json.loads((out / "final.json").read_text())
+    assert 0.0 <= final["goal_completion"] <= 1.0 and final["task"] == "maze2d"
+
+
+@pytest.mark.parametrize("method", ["bco", "sqil"])
+def test_discrete_only_baselines_refuse_maze2d_clearly(tmp_path, method):
+    done = subprocess.run(
+        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", "maze2d", "--method", method,
+         "--coverage", "0.5", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120,
+    )
+    assert done.returncode != 0 and "discrete actions" in done.stderr and "Traceback" not in done.stderr
