@@ -47,7 +47,7 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
     num_demos = TASKS[args.task].num_demos if args.num_demos is None else args.num_demos
     demos = collect_demos(
         args.task, num_demos=num_demos, seed=args.seed, coverage=args.coverage,
-        max_steps=args.max_steps,
+        max_steps=args.max_steps, noise=args.noise,
     )
     directory = save_demos(demos, args.out)
     print(
@@ -158,7 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
     demos = commands.add_parser("demos", help="collect expert demonstrations")
     demos.add_argument("--task", required=True, choices=sorted(TASKS))
     demos.add_argument("--coverage", type=float, default=1.0,
-                       help="fraction of start/goal cells the demonstrations may use, in (0, 1]")
+                       help="NAVIGATION, MAZE2D: fraction of start/goal cells the demonstrations may use, in (0, 1]")
+    demos.add_argument("--noise", type=float, default=1.0, help="FETCH: factor of the block and goal boxes")
     demos.add_argument("--num-demos", type=int, default=None, help="(default: the task's, Table 1)")
     demos.add_argument("--seed", type=int, default=0)
     demos.add_argument("--max-steps", type=int, default=None, help="episode length (task default)")

@@ -27,7 +27,13 @@ from typing import Any, Callable
 import numpy as np
 
 from goalprox_tutorial.artifacts import atomic_write, versions
-from goalprox_tutorial.experts import bfs_expert_actions, maze_expert_actions, shortest_distances
+from goalprox_tutorial.experts import (
+    bfs_expert_actions,
+    fetch_pick_expert_actions,
+    fetch_push_expert_actions,
+    maze_expert_actions,
+    shortest_distances,
+)
 from goalprox_tutorial.tasks import get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
@@ -94,6 +100,10 @@ def _expert(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray], np.n
         return (lambda obs: maze_expert_actions(obs, MAZE_EXPERT_NOISE, rng)), {
             "expert": "cell_shortest_path_pd_waypoints", "expert_noise": MAZE_EXPERT_NOISE,
         }
+    if task == "fetch_push":
+        return fetch_push_expert_actions, {"expert": "scripted_push_from_behind"}
+    if task == "fetch_pick":
+        return fetch_pick_expert_actions, {"expert": "scripted_grasp_and_carry"}
     raise ValueError(f"no expert for task {task!r}")
 
 
@@ -125,9 +135,10 @@ def _first_episodes(
 
 
 def collect_demos(
-    task: str, num_demos: int, seed: int, coverage: float = 1.0, max_steps: int | None = None
+    task: str, num_demos: int, seed: int, coverage: float = 1.0, max_steps: int | None = None, noise: float = 1.0
 ) -> Demonstrations:
-    """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``.
+    """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``
+    (NAVIGATION, MAZE2D) or noise factor ``noise`` (FETCH; the paper's demonstrations use 1).
 
     Episodes are the first episode of environment seeds ``seed, seed + 1, ...``, played
     ``num_demos`` at a time in one batched environment; only episodes that reach the goal are
@@ -138,7 +149,8 @@ def collect_demos(
     if num_demos < 1:
         raise ValueError(f"num_demos must be at least 1, got {num_demos}")
     max_steps = spec.default_max_steps if max_steps is None else max_steps
-    env = make_env(task, num_envs=num_demos, coverage=coverage, max_steps=max_steps, **spec.demo_params)
+    knob = {"coverage": coverage} if spec.knob == "coverage" else {"noise": noise}
+    env = make_env(task, num_envs=num_demos, max_steps=max_steps, **knob, **spec.demo_params)
     kept_obs: list[np.ndarray] = []
     kept_actions: list[np.ndarray] = []
     played = 0
@@ -161,7 +173,7 @@ def collect_demos(
         "episodes_played": played,
         "state_layout": list(spec.state_layout),
         "command": (
-            f"python -m goalprox_tutorial demos --task {task} --coverage {coverage:g} "
+            f"python -m goalprox_tutorial demos --task {task} --{spec.knob} {next(iter(knob.values())):g} "
             f"--num-demos {num_demos} --seed {seed}"
             + ("" if max_steps == spec.default_max_steps else f" --max-steps {max_steps}")
         ),

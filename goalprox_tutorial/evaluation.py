@@ -1,4 +1,5 @@
-"""Goal completion on a fixed list of evaluation episodes, always at 100% coverage.
+"""Goal completion on a fixed list of evaluation episodes (NAVIGATION, MAZE2D: always at 100%
+coverage; FETCH: at the run's noise factor).
 
 Introduced in ``notebooks/03_online_training.ipynb``. The authors logged the success rate of the
 last 100 *training* episodes of the stochastic policy; here every evaluation plays the same
@@ -39,12 +40,12 @@ def goal_completion(
 ) -> float:
     """Fraction of the ``episodes`` evaluation episodes in which the policy reaches its goal.
 
-    All episodes run at once in one batched environment at coverage 1.0 (whatever the training
-    demonstrations covered). ``seed`` seeds the action sampling of the stochastic policy.
+    All episodes run at once in one batched environment with ``env_params`` (``TrainConfig.env_params``:
+    coverage 1.0 whatever the demonstrations covered, or the run's noise factor).
+    ``seed`` seeds the action sampling of the stochastic policy.
     Observation statistics are frozen: nothing here updates the model.
     """
-    params = {**env_params, "coverage": 1.0}
-    env = make_env(task, num_envs=episodes, **params)
+    env = make_env(task, num_envs=episodes, **env_params)
     obs, _ = env.reset(seed=eval_seeds(episodes).tolist())
     finished = np.zeros(episodes, dtype=bool)
     succeeded = np.zeros(episodes, dtype=bool)

@@ -5,6 +5,8 @@ Introduced in ``notebooks/01_demonstrations.ipynb``.
 - NAVIGATION: breadth-first search over the grid, ``bfs_expert_actions``.
 - MAZE2D: shortest path over the maze's cells + a PD controller towards the next cell
   (``maze_expert_actions``), the waypoint planner of D4RL's maze2d datasets.
+- FETCH PUSH and PICK: scripted controllers on the 16-d state (``fetch_push_expert_actions``,
+  ``fetch_pick_expert_actions``), as the authors' were.
 """
 
 from __future__ import annotations
@@ -133,4 +135,59 @@ def maze_expert_actions(
         if rng is None:
             raise ValueError("noise > 0 needs an rng")
         actions = actions + rng.normal(0.0, noise, size=actions.shape)
+    return np.clip(actions, -1.0, 1.0)
+
+
+# --- FETCH: scripted experts on the 16-d state (fetch.STATE_LAYOUT) ---------------------------
+
+FETCH_GAIN = 10.0  # action per metre of position error (an action of 1 asks for 0.05 m)
+PUSH_BACK = 0.05  # gripper centre behind the block centre when pushing (block half-width 0.025)
+PUSH_TRAVEL = 0.10  # height above the block centre at which the gripper moves around it
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-8)
+
+
+def fetch_push_expert_actions(states: np.ndarray) -> np.ndarray:
+    """Scripted FETCH PUSH actions (N, 3) for states (N, 16): up, across to behind the block (on
+    the goal -> block line, ``PUSH_BACK`` back) at ``PUSH_TRAVEL`` height, down, and push towards
+    the goal, aiming the gripper where it will be when the block is there."""
+    states = np.asarray(states, dtype=np.float64)
+    to_goal, grip = states[:, 0:3], states[:, 3:6]  # goal - block, gripper - block
+    u = _unit(to_goal[:, :2])  # push direction in the plane
+    along = (grip[:, :2] * u).sum(axis=1)  # < 0: behind the block
+    lateral = np.linalg.norm(grip[:, :2] - along[:, None] * u, axis=1)
+    in_line = (along < -0.03) & (lateral < 0.015)
+    height = grip[:, 2]  # of the gripper above the block centre
+    behind = -PUSH_BACK * u
+    target = grip.copy()  # by default: stay
+    descend = in_line & (height > 0.01)
+    push = in_line & ~descend
+    rise = ~in_line & (height < PUSH_TRAVEL - 0.02)
+    across = ~in_line & ~rise
+    target[descend, :2], target[descend, 2] = behind[descend], 0.0
+    target[push, :2], target[push, 2] = to_goal[push, :2] + behind[push], 0.0
+    target[rise, 2] = PUSH_TRAVEL
+    target[across, :2], target[across, 2] = behind[across], PUSH_TRAVEL
+    return np.clip(FETCH_GAIN * (target - grip), -1.0, 1.0)
+
+
+def fetch_pick_expert_actions(states: np.ndarray) -> np.ndarray:
+    """Scripted FETCH PICK actions (N, 4) for states (N, 16): above the block with the gripper
+    open, down, close, then carry the block to the goal."""
+    states = np.asarray(states, dtype=np.float64)
+    to_goal, grip, fingers = states[:, 0:3], states[:, 3:6], states[:, 14:16]
+    aligned = np.linalg.norm(grip[:, :2], axis=1) < 0.01
+    at_block = aligned & (np.abs(grip[:, 2]) < 0.01)
+    width = fingers.sum(axis=1)
+    grasped = at_block & (width < 0.06)  # closed on the block (5 cm wide) rather than open (~0.1)
+    actions = np.zeros((len(states), 4))
+    # approach: above the block, then down, gripper open
+    target = np.where(aligned[:, None], [0.0, 0.0, 0.0], [0.0, 0.0, 0.05])
+    actions[:, :3] = FETCH_GAIN * (target - grip)
+    actions[:, 3] = 1.0
+    actions[at_block, :3] = 0.0
+    actions[at_block, 3] = -1.0  # close
+    actions[grasped, :3] = FETCH_GAIN * to_goal[grasped]  # carry: the block follows the gripper
     return np.clip(actions, -1.0, 1.0)

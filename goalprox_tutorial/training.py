@@ -58,13 +58,16 @@ METHODS = (*PPO_METHODS, "bc", "bco", "sqil")  # the last three have their own t
 # Tables 2 and 3 for the tasks other than NAVIGATION, whose settings are TrainConfig's defaults.
 # PPO: Table 2's 3e-4 (NAVIGATION keeps the authors' 1e-3, see PPOConfig), 10 epochs x 32
 # minibatches, entropy 0.001, state normalisation on. Proximity: batch 128, 4,096 expert and
-# agent states per online update (authors' code); discriminators: batch 128.
+# agent states per online update (authors' code), lambda 0.001 on FETCH; discriminators: batch
+# 128. The default setting is the paper's main one (Figure 5): MAZE2D 50%, FETCH noise 1.75.
+_CONTINUOUS = {
+    "normalize_obs": True, "proximity_batch_size": 128, "online_samples": 4096, "discriminator_batch_size": 128,
+    "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
+}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
-    "maze2d": {
-        "max_steps": 400, "normalize_obs": True, "proximity_batch_size": 128, "online_samples": 4096,
-        "discriminator_batch_size": 128,
-        "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
-    },
+    "maze2d": {**_CONTINUOUS, "max_steps": 400, "coverage": 0.5},
+    "fetch_push": {**_CONTINUOUS, "max_steps": 60, "noise": 1.75, "uncertainty_coef": 0.001},
+    "fetch_pick": {**_CONTINUOUS, "max_steps": 50, "noise": 1.75, "uncertainty_coef": 0.001},
 }
 
 
@@ -75,8 +78,9 @@ class TrainConfig:
     # what to learn
     task: str = "navigation"
     method: str = "goalprox"
-    coverage: float = 0.25  # of the demonstrations; training and evaluation always use 1.0
-    demos: str = ""  # demonstration directory; "" = data/demos/<task>_cov<coverage>
+    coverage: float = 0.25  # NAVIGATION, MAZE2D: of the demonstrations; training and evaluation use 1.0
+    noise: float = 1.0  # FETCH: factor of the training and evaluation episodes; demonstrations use 1.0
+    demos: str = ""  # demonstration directory; "" = data/demos/<task>_<setting of the demonstrations>
     seed: int = 0
     total_steps: int = 2_000_000  # environment steps
     # PPO's learning rate decays linearly to 0 over this many steps (0 = over total_steps). The
@@ -157,14 +161,33 @@ class TrainConfig:
         } | overrides
         return cls(**settings)
 
+    @property
+    def knob(self) -> str:
+        """The task's generalisation setting: "coverage" or "noise"."""
+        return get_task(self.task).knob
+
+    @property
+    def setting(self) -> str:
+        """The run's setting as the results layout names it: ``"cov0.25"`` or ``"noise1.75"``."""
+        return f"cov{self.coverage}" if self.knob == "coverage" else f"noise{self.noise}"
+
+    def env_params(self) -> dict[str, Any]:
+        """Parameters of the training and evaluation environments: every start/goal cell (coverage
+        1.0) on NAVIGATION and MAZE2D, the run's noise factor on FETCH."""
+        knob = {"coverage": 1.0} if self.knob == "coverage" else {"noise": self.noise}
+        return {"max_steps": self.max_steps, **knob}
+
     def demos_path(self) -> Path:
         if self.demos:
             return Path(self.demos)
-        return PACKAGE_ROOT / "data" / "demos" / f"{self.task}_cov{self.coverage}"
+        setting = f"cov{self.coverage}" if self.knob == "coverage" else "noise1.0"
+        return PACKAGE_ROOT / "data" / "demos" / f"{self.task}_{setting}"
 
     def validate(self) -> None:
         get_task(self.task)
         validate_coverage(self.coverage)
+        if not self.noise > 0:
+            raise ValueError(f"noise must be a positive factor, got {self.noise}")
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; expected one of {list(METHODS)}")
         if self.precision not in ("fp32", "bf16"):
@@ -480,7 +503,7 @@ class Run:
     def evaluate(self, policy: Policy, env_steps: int, logs: dict[str, float]) -> bool:
         """Goal completion of ``policy``, stochastic and deterministic, on the fixed evaluation
         episodes; logs a row, rewrites ``metrics.csv``, returns True if ``on_evaluation`` asks to stop."""
-        env_params = {"max_steps": self.config.max_steps, "coverage": 1.0}
+        env_params = self.config.env_params()
         episodes, seed = self.config.eval_episodes, self.config.seed
         with self.autocast:
             stochastic = goal_completion(policy, self.config.task, env_params, episodes, False, seed)
@@ -539,12 +562,15 @@ def start_run(
 
 
 def load_training_demos(config: TrainConfig) -> Demonstrations:
-    """The run's demonstrations (``config.demos_path()``), checked to be at ``config.coverage``."""
+    """The run's demonstrations (``config.demos_path()``), checked to be at ``config.coverage``
+    (NAVIGATION, MAZE2D) or at noise 1 (FETCH)."""
     demos = load_demos(config.demos_path(), task=config.task)
-    if demos.metadata["params"].get("coverage") != config.coverage:
+    knob = config.knob
+    expected = config.coverage if knob == "coverage" else 1.0
+    if demos.metadata["params"].get(knob) != expected:
         raise ValueError(
-            f"{config.demos_path()} holds demonstrations at coverage "
-            f"{demos.metadata['params'].get('coverage')}, expected {config.coverage}"
+            f"{config.demos_path()} holds demonstrations at {knob} "
+            f"{demos.metadata['params'].get(knob)}, expected {expected}"
         )
     return demos
 
@@ -575,7 +601,7 @@ def train(
 
     # env -> networks -> reward source -> optimisers
     spec = get_task(config.task)
-    env = make_env(config.task, num_envs=config.num_envs, max_steps=config.max_steps, coverage=1.0)
+    env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     demos = load_training_demos(config)
     model = ActorCritic(
@@ -647,7 +673,7 @@ def final_summary(result: TrainResult, started: dict[str, Any]) -> dict[str, Any
     return {
         "task": result.config.task,
         "method": result.config.method,
-        "coverage": result.config.coverage,
+        result.config.knob: result.config.coverage if result.config.knob == "coverage" else result.config.noise,
         "seed": result.config.seed,
         "goal_completion": last["goal_completion"],
         "goal_completion_deterministic": last["goal_completion_deterministic"],

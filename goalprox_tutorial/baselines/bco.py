@@ -122,7 +122,7 @@ def train_bco(
     expert = expert_transitions(demos)
     split = split_by_trajectory(len(demos), config.bc_validation_fraction, config.seed)
     spec = get_task(config.task)
-    env = make_env(config.task, num_envs=config.num_envs, max_steps=config.max_steps, coverage=1.0)
+    env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     model = policy_network(config)
     inverse = InverseDynamics(spec.state_shape, spec.num_actions, config.proximity_encoder)

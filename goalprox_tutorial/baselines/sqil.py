@@ -152,7 +152,7 @@ def train_sqil(
     expert.add(data.states, data.actions, data.next_states, data.terminal)
     agent = TransitionBuffer(config.sqil_buffer_size, reward=0.0)
     spec = get_task(config.task)
-    env = make_env(config.task, num_envs=config.num_envs, max_steps=config.max_steps, coverage=1.0)
+    env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     q_network = SoftQNetwork(spec.state_shape, spec.num_actions, config.encoder, config.sqil_temperature)
     target_network = copy.deepcopy(q_network).requires_grad_(False)

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -13,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorEnv
 
-from goalprox_tutorial.tasks import maze2d, navigation
+from goalprox_tutorial.tasks import fetch, maze2d, navigation
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,21 @@ TASKS: dict[str, TaskSpec] = {
         make_vec=maze2d.Maze2DVecEnv,
         make_single=maze2d.Maze2DEnv,
     ),
+    **{
+        name: TaskSpec(
+            name=name,
+            state_shape=fetch.STATE_SHAPE,
+            state_layout=fetch.STATE_LAYOUT,
+            action_space=gym.spaces.Box(-1.0, 1.0, shape=(variant.action_dim,), dtype=np.float32),
+            default_max_steps=variant.max_steps,
+            num_demos=num_demos,
+            demo_params={},
+            knob="noise",
+            make_vec=functools.partial(fetch.FetchVecEnv, name),
+            make_single=functools.partial(fetch.FetchEnv, name),
+        )
+        for (name, variant), num_demos in zip(fetch.VARIANTS.items(), (664, 1000))  # Table 1
+    },
 }
 
 
@@ -85,7 +101,7 @@ def get_task(name: str) -> TaskSpec:
 def make_env(name: str, num_envs: int = 1, seed: int | None = None, **params: Any) -> VectorEnv:
     """A batched environment of task ``name`` with ``num_envs`` copies.
 
-    ``params`` are the task's own (NAVIGATION, MAZE2D: ``coverage``, ``max_steps``). With ``seed`` the
+    ``params`` are the task's own (``max_steps``; ``coverage`` for NAVIGATION and MAZE2D, ``noise`` for FETCH). With ``seed`` the
     copies are seeded ``seed, seed + 1, ...`` and already reset.
     """
     return get_task(name).make_vec(num_envs=num_envs, seed=seed, **params)

@@ -1,0 +1,358 @@
+"""FETCH PUSH and FETCH PICK: the Fetch arm of gymnasium-robotics (appendix F.1, Table 1), batched.
+
+Introduced in ``notebooks/01_demonstrations.ipynb``.
+
+The robot, table and block are gymnasium-robotics' ``FetchPush-v4`` / ``FetchPickAndPlace-v4``
+MuJoCo models (mujoco < 3.12, see ``requirements.txt``), stepped as they step them: the action
+moves the mocap that drags the gripper (``0.05 * action[:3]`` metres from the gripper's current
+pose, fixed orientation) and, for PICK, sets both finger targets relative to their position
+(``action[3]``); then 20 MuJoCo substeps of 2 ms. PUSH keeps the gripper closed (its fingers are
+reset to 0 after every step, as gymnasium-robotics does).
+
+State (16,) float32, ``STATE_LAYOUT``, without velocities (the paper found that better for every
+learning-from-observation method): goal - object (3), gripper - object (3), and 10 robot joint
+positions: torso lift, the 7 arm joints (shoulder pan ... wrist roll) and the right and left
+finger.
+
+Episodes (the authors' code): the block starts 0.10 m to the +y side of the gripper's start, in
+a box of x in [-0.05, 0.05] and y in [0, 0.04] scaled by the noise factor; the goal lies 0.10 m to
+the -y side, in a box of x in [-0.05, 0.05] and y in [-0.04, 0], same scaling; on the table for
+PUSH, 0.15 m above the block's resting height for PICK. Success is the block within 0.05 of the
+goal, and it ends the episode; otherwise episodes last 60 (PUSH) or 50 (PICK) steps.
+Generalisation knob: ``noise`` (1, 1.25, 1.75, 2) scales both boxes; demonstrations use 1.
+
+Batching: all copies are stepped by one ``mujoco.rollout`` call per step (no Python loop over
+copies), from their full physics state; sensors added to the model read the gripper and block
+positions. Random block and goal positions are counter-based (``counter_random``), so N copies
+seeded ``seed`` are N single environments seeded ``seed, seed + 1, ...``.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from mujoco import rollout
+
+from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
+
+ROBOT_JOINTS = (
+    "robot0:torso_lift_joint", "robot0:shoulder_pan_joint", "robot0:shoulder_lift_joint",
+    "robot0:upperarm_roll_joint", "robot0:elbow_flex_joint", "robot0:forearm_roll_joint",
+    "robot0:wrist_flex_joint", "robot0:wrist_roll_joint", "robot0:r_gripper_finger_joint",
+    "robot0:l_gripper_finger_joint",
+)
+STATE_LAYOUT = (
+    "goal_minus_object_x", "goal_minus_object_y", "goal_minus_object_z",
+    "gripper_minus_object_x", "gripper_minus_object_y", "gripper_minus_object_z",
+    *(name.removeprefix("robot0:").removesuffix("_joint") for name in ROBOT_JOINTS),
+)
+STATE_SHAPE = (len(STATE_LAYOUT),)  # (16,)
+SUCCESS_DISTANCE = 0.05
+NOISE_FACTORS = (1.0, 1.25, 1.75, 2.0)
+OFFSET = 0.10  # block at +y, goal at -y of the gripper's start (metres)
+BOX = np.array([[-0.05, 0.05], [0.0, 0.04]])  # block box (x, y) at noise 1; the goal's y is mirrored
+SUBSTEPS = 20
+MAX_MOVE = 0.05  # metres of mocap motion per unit action
+GRIPPER_ROTATION = np.array([1.0, 0.0, 1.0, 0.0])  # added to the gripper's quaternion, as gymnasium-robotics
+
+
+@dataclass(frozen=True)
+class Variant:
+    """What differs between FETCH PUSH and FETCH PICK."""
+
+    name: str
+    gym_id: str
+    action_dim: int
+    max_steps: int
+    block_gripper: bool
+    goal_height: float  # above the block's resting height
+
+
+VARIANTS = {
+    "fetch_push": Variant("fetch_push", "FetchPush-v4", 3, 60, True, 0.0),
+    "fetch_pick": Variant("fetch_pick", "FetchPickAndPlace-v4", 4, 50, False, 0.15),
+}
+
+
+def validate_noise(noise: float) -> float:
+    """Return ``noise`` as a float, or raise if it is not positive."""
+    noise = float(noise)
+    if not noise > 0.0:  # also rejects NaN
+        raise ValueError(f"noise must be a positive factor (the paper: {NOISE_FACTORS}), got {noise}")
+    return noise
+
+
+class FetchPhysics:
+    """The MuJoCo model of one variant with four added sensors, its initial state, and a batched
+    step. Built once per process and variant (``physics(name)``)."""
+
+    def __init__(self, variant: Variant) -> None:
+        import gymnasium_robotics  # registers the Fetch environments
+
+        gym.register_envs(gymnasium_robotics)
+        env = gym.make(variant.gym_id).unwrapped  # its setup moves the gripper to the start pose
+        env.reset(seed=0)
+        spec = mujoco.MjSpec.from_file(env.fullpath)
+        for sensor, objtype, name in (
+            (mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_SITE, "robot0:grip"),
+            (mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_SITE, "object0"),
+            (mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_XBODY, "robot0:gripper_link"),  # body frame
+            (mujoco.mjtSensor.mjSENS_FRAMEQUAT, mujoco.mjtObj.mjOBJ_XBODY, "robot0:gripper_link"),  # body frame
+        ):
+            spec.add_sensor(type=sensor, objtype=objtype, objname=name)
+        self.variant = variant
+        self.model = spec.compile()
+        self.model.eq_data[:] = env.model.eq_data  # the mocap weld as gymnasium-robotics resets it
+        self.data = mujoco.MjData(self.model)
+        self.state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = mujoco.mjtState
+        self.control_spec = state.mjSTATE_CTRL | state.mjSTATE_MOCAP_POS | state.mjSTATE_MOCAP_QUAT
+        # the start: gymnasium-robotics' state after its setup, the block where it left it
+        self.data.time = env.initial_time
+        self.data.qpos[:], self.data.qvel[:] = env.initial_qpos, env.initial_qvel
+        mujoco.mj_forward(self.model, self.data)
+        self.initial_state = np.zeros(mujoco.mj_stateSize(self.model, self.state_spec))
+        mujoco.mj_getState(self.model, self.data, self.initial_state, self.state_spec)
+        self.initial_sensors = self.data.sensordata.copy()
+        self.initial_gripper = self.initial_sensors[0:3].copy()
+        self.block_height = float(self.initial_sensors[5])
+        self.object_qpos = 1 + self.model.jnt_qposadr[self._joint("object0:joint")]  # in the state vector (after time)
+        self.robot_qpos = 1 + np.array([self.model.jnt_qposadr[self._joint(n)] for n in ROBOT_JOINTS])
+        self.finger_qpos = self.robot_qpos[-2:]
+        # position actuators of the fingers (PICK): targets relative to each finger's position
+        self.actuated_qpos = 1 + self.model.jnt_qposadr[self.model.actuator_trnid[:, 0]]
+
+    def _joint(self, name: str) -> int:
+        return mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+    def step(self, states: np.ndarray, sensors: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Apply ``actions`` (N, action_dim) in [-1, 1] to states (N, nstate) whose sensor
+        readings are ``sensors`` (N, 13); returns the new states and sensor readings."""
+        n = len(states)
+        actions = np.clip(actions, -1.0, 1.0)
+        body_pos, body_quat = sensors[:, 6:9], sensors[:, 9:13]
+        mocap_pos = body_pos + MAX_MOVE * actions[:, :3]
+        mocap_quat = body_quat + GRIPPER_ROTATION
+        if self.model.nu:  # PICK: both fingers get the same relative target
+            gripper = np.zeros(n) if self.variant.block_gripper else actions[:, 3]
+            ctrl = states[:, self.actuated_qpos] + gripper[:, None]
+        else:
+            ctrl = np.zeros((n, 0))
+        control = np.concatenate([ctrl, mocap_pos, mocap_quat], axis=1)[:, None, :]
+        out, readings = rollout.rollout(
+            self.model, self.data, states, control, control_spec=self.control_spec, nstep=SUBSTEPS,
+        )
+        new_states, new_sensors = out[:, -1].copy(), readings[:, -1].copy()
+        if self.variant.block_gripper:
+            new_states[:, self.finger_qpos] = 0.0
+        return new_states, new_sensors
+
+
+@functools.cache
+def physics(name: str) -> FetchPhysics:
+    return FetchPhysics(VARIANTS[name])
+
+
+def sample_episodes(
+    seeds: np.ndarray, episodes: np.ndarray, noise: float, gripper_start: np.ndarray, block_height: float,
+    goal_height: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Block (x, y) (N, 2) and goal (x, y, z) (N, 3) of episode ``episodes[i]`` of seed ``seeds[i]``."""
+    u = episode_random_uniforms(seeds, episodes, 4)
+    low, high = BOX[:, 0] * noise, BOX[:, 1] * noise
+    block = gripper_start[:2] + [0.0, OFFSET] + low + u[:, 0:2] * (high - low)
+    mirrored_low, mirrored_high = np.array([low[0], -high[1]]), np.array([high[0], -low[1]])
+    goal_xy = gripper_start[:2] + [0.0, -OFFSET] + mirrored_low + u[:, 2:4] * (mirrored_high - mirrored_low)
+    goal = np.concatenate([goal_xy, np.full((len(seeds), 1), block_height + goal_height)], axis=1)
+    return block, goal
+
+
+def _observation_space() -> gym.spaces.Box:
+    return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
+
+
+class FetchVecEnv(VectorEnv):
+    """``num_envs`` copies of FETCH PUSH or PICK (``variant``) stepped together.
+
+    The ``gymnasium.vector.VectorEnv`` interface of the other tasks: SAME_STEP autoreset with the
+    true last observation in ``info["final_obs"]`` (where ``info["_final_obs"]``),
+    ``info["success"]`` (num_envs,) bool, ``reset(seed=s)`` seeds copy ``i`` with ``s + i``.
+    ``object_pos``, ``gripper_pos`` (num_envs, 3) and ``goal`` (num_envs, 3) are kept in world
+    coordinates for experts and rendering.
+    """
+
+    def __init__(
+        self,
+        variant: str,
+        num_envs: int = 1,
+        noise: float = 1.0,
+        max_steps: int | None = None,
+        seed: int | None = None,
+        autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
+    ) -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"unknown Fetch variant {variant!r}; expected one of {list(VARIANTS)}")
+        if autoreset_mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
+            raise ValueError(f"autoreset_mode must be SAME_STEP or DISABLED, got {autoreset_mode}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        self.variant = VARIANTS[variant]
+        self.max_steps = self.variant.max_steps if max_steps is None else int(max_steps)
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be at least 1, got {self.max_steps}")
+        self.metadata = {"autoreset_mode": autoreset_mode, "render_modes": []}
+        self.num_envs = int(num_envs)
+        self.noise = validate_noise(noise)
+        self.physics = physics(variant)
+        self.single_observation_space = _observation_space()
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.variant.action_dim,), dtype=np.float32)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
+        self._seeds = np.zeros(num_envs, dtype=np.uint64)
+        self._episodes = np.zeros(num_envs, dtype=np.uint64)
+        self._needs_reset = True
+        if seed is not None:
+            self.reset(seed=seed)
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """The parameters that define this task, as stored with demonstrations."""
+        return {"noise": self.noise, "max_steps": self.max_steps, "success_distance": SUCCESS_DISTANCE}
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Start a new episode in every copy. Returns obs (num_envs, 16) and info."""
+        if seed is None:
+            if self._needs_reset:
+                entropy = np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0]
+                self._seeds = entropy + np.arange(self.num_envs, dtype=np.uint64)
+                self._episodes[:] = 0
+            else:
+                self._episodes += np.uint64(1)
+        else:
+            seeds = np.arange(self.num_envs) + seed if np.isscalar(seed) else np.asarray(seed)
+            if seeds.shape != (self.num_envs,) or (seeds < 0).any():
+                raise ValueError(f"seed must be a non-negative int or {self.num_envs} of them")
+            self._seeds = seeds.astype(np.uint64)
+            self._episodes[:] = 0
+        self._needs_reset = False
+        p = self.physics
+        self.states = np.tile(p.initial_state, (self.num_envs, 1))
+        self.sensors = np.tile(p.initial_sensors, (self.num_envs, 1))
+        self.goal = np.zeros((self.num_envs, 3))
+        self.elapsed_steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._start_episodes(np.ones(self.num_envs, dtype=bool))
+        return self._observe(), {}
+
+    def _start_episodes(self, which: np.ndarray) -> None:
+        p = self.physics
+        block, goal = sample_episodes(self._seeds[which], self._episodes[which], self.noise, p.initial_gripper,
+                                      p.block_height, self.variant.goal_height)
+        states, sensors = np.tile(p.initial_state, (len(block), 1)), np.tile(p.initial_sensors, (len(block), 1))
+        states[:, [p.object_qpos, p.object_qpos + 1]] = block
+        sensors[:, 3:5] = block  # the block's site is its centre
+        self.states[which], self.sensors[which], self.goal[which] = states, sensors, goal
+        self.elapsed_steps[which] = 0
+
+    @property
+    def gripper_pos(self) -> np.ndarray:
+        return self.sensors[:, 0:3]
+
+    @property
+    def object_pos(self) -> np.ndarray:
+        return self.sensors[:, 3:6]
+
+    def _observe(self) -> np.ndarray:
+        joints = self.states[:, self.physics.robot_qpos]
+        return np.concatenate([self.goal - self.object_pos, self.gripper_pos - self.object_pos, joints],
+                              axis=1).astype(np.float32)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Move every gripper by ``actions`` (num_envs, action_dim) in [-1, 1] (clipped)."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        actions = np.asarray(actions, dtype=np.float64)
+        shape = (self.num_envs, self.variant.action_dim)
+        if actions.shape != shape or not np.isfinite(actions).all():
+            raise ValueError(f"actions must be finite, of shape {shape}, got shape {actions.shape}")
+        self.states, self.sensors = self.physics.step(self.states, self.sensors, actions)
+        self.elapsed_steps += 1
+        terminated = np.linalg.norm(self.object_pos - self.goal, axis=1) < SUCCESS_DISTANCE
+        truncated = ~terminated & (self.elapsed_steps >= self.max_steps)
+        obs = self._observe()
+        info: dict[str, Any] = {"success": terminated.copy()}
+        done = terminated | truncated
+        if done.any() and self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
+            info["final_obs"] = obs.copy()
+            info["_final_obs"] = done
+            self._episodes[done] += np.uint64(1)
+            self._start_episodes(done)
+            obs[done] = self._observe()[done]
+        return obs, terminated.astype(np.float32), terminated, truncated, info
+
+
+class FetchEnv(gym.Env):
+    """A single FETCH environment (``gymnasium.Env``), the same dynamics as one batch copy."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(self, variant: str, noise: float = 1.0, max_steps: int | None = None,
+                 render_mode: str | None = None) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self._batch = FetchVecEnv(variant, 1, noise, max_steps, autoreset_mode=AutoresetMode.DISABLED)
+        self.observation_space = _observation_space()
+        self.action_space = self._batch.single_action_space
+        self._episode_over = False
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return self._batch.params
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        obs, _ = self._batch.reset(seed=seed)
+        self._episode_over = False
+        return obs[0], {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self._episode_over:
+            raise RuntimeError("the episode is over: call reset()")
+        obs, reward, terminated, truncated, info = self._batch.step(np.asarray(action, dtype=np.float64)[None])
+        self._episode_over = bool(terminated[0] or truncated[0])
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), {"success": bool(terminated[0])}
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        return render_frames(self._batch.variant.name, self._batch.states[:1], self._batch.goal[:1])[0]
+
+
+def render_frames(variant: str, states: np.ndarray, goals: np.ndarray, width: int = 320, height: int = 240) -> np.ndarray:
+    """RGB frames (N, height, width, 3) uint8 of full physics states (N, nstate) with goals (N, 3)
+    (a red sphere), drawn by MuJoCo (set ``MUJOCO_GL=osmesa`` without a display)."""
+    p = physics(variant)
+    renderer = _renderer(variant, width, height)
+    target = mujoco.mj_name2id(p.model, mujoco.mjtObj.mjOBJ_SITE, "target0")
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = (1.3, 0.75, 0.45)
+    camera.distance, camera.azimuth, camera.elevation = 1.4, 132.0, -20.0
+    frames = []
+    for state, goal in zip(np.asarray(states), np.asarray(goals)):  # frames to draw, not a simulation
+        mujoco.mj_setState(p.model, p.data, state, p.state_spec)
+        p.model.site_pos[target] = goal  # a site of the world body: its position is the goal
+        mujoco.mj_forward(p.model, p.data)
+        renderer.update_scene(p.data, camera=camera)
+        frames.append(renderer.render().copy())
+    return np.stack(frames)
+
+
+@functools.cache
+def _renderer(variant: str, width: int, height: int) -> mujoco.Renderer:
+    return mujoco.Renderer(physics(variant).model, height=height, width=width)
