@@ -101,8 +101,8 @@ def get_task(name: str) -> TaskSpec:
 def make_env(name: str, num_envs: int = 1, seed: int | None = None, **params: Any) -> VectorEnv:
     """A batched environment of task ``name`` with ``num_envs`` copies.
 
-    ``params`` are the task's own (``max_steps``; ``coverage`` for NAVIGATION and MAZE2D, ``noise`` for FETCH). With ``seed`` the
-    copies are seeded ``seed, seed + 1, ...`` and already reset.
+    ``params`` are the task's own (``max_steps``; ``coverage`` for NAVIGATION and MAZE2D, ``noise``
+    for FETCH). With ``seed`` the copies are seeded ``seed, seed + 1, ...`` and already reset.
     """
     return get_task(name).make_vec(num_envs=num_envs, seed=seed, **params)
 

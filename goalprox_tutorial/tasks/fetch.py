@@ -334,7 +334,9 @@ class FetchEnv(gym.Env):
         return render_frames(self._batch.variant.name, self._batch.states[:1], self._batch.goal[:1])[0]
 
 
-def render_frames(variant: str, states: np.ndarray, goals: np.ndarray, width: int = 320, height: int = 240) -> np.ndarray:
+def render_frames(
+    variant: str, states: np.ndarray, goals: np.ndarray, width: int = 320, height: int = 240
+) -> np.ndarray:
     """RGB frames (N, height, width, 3) uint8 of full physics states (N, nstate) with goals (N, 3)
     (a red sphere), drawn by MuJoCo (set ``MUJOCO_GL=osmesa`` without a display)."""
     p = physics(variant)

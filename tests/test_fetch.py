@@ -1,0 +1,174 @@
+"""FETCH PUSH and PICK: state layout (16-d, no velocities), the noise factor, fidelity to
+gymnasium-robotics, batch == singles, seeding, the experts and the committed demonstrations."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import gymnasium_robotics
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+from helpers import DEMOS_ROOT, REPO_ROOT
+
+from goalprox_tutorial import load_demos, make_env
+from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
+from goalprox_tutorial.experts import fetch_pick_expert_actions, fetch_push_expert_actions
+from goalprox_tutorial.tasks import get_task
+from goalprox_tutorial.tasks import fetch as fe
+
+gym.register_envs(gymnasium_robotics)
+EXPERTS = {"fetch_push": fetch_push_expert_actions, "fetch_pick": fetch_pick_expert_actions}
+VARIANTS = ("fetch_push", "fetch_pick")
+
+
+@pytest.mark.parametrize("task, action_dim, max_steps", [("fetch_push", 3, 60), ("fetch_pick", 4, 50)])
+def test_spec_spaces_and_episode_lengths(task, action_dim, max_steps):
+    spec = get_task(task)
+    assert spec.state_shape == (16,) and spec.num_actions == action_dim and not spec.discrete
+    assert spec.default_max_steps == max_steps and spec.knob == "noise"
+    env = make_env(task, num_envs=2, seed=0)
+    assert env.single_action_space.shape == (action_dim,)
+    for _ in range(max_steps):
+        _, _, terminated, truncated, _ = env.step(np.zeros((2, action_dim)))
+    assert (terminated | truncated).all()
+
+
+@pytest.mark.parametrize("task", VARIANTS)
+def test_state_layout_is_relative_positions_and_joints_without_velocities(task):
+    env = fe.FetchVecEnv(task, 4, seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        obs, *_ = env.step(rng.uniform(-1, 1, (4, env.variant.action_dim)))
+    assert obs.shape == (4, 16) and obs.dtype == np.float32
+    assert len(fe.STATE_LAYOUT) == 16 and not any("vel" in name for name in fe.STATE_LAYOUT)
+    np.testing.assert_allclose(obs[:, 0:3], env.goal - env.object_pos, atol=1e-6)
+    np.testing.assert_allclose(obs[:, 3:6], env.gripper_pos - env.object_pos, atol=1e-6)
+    p = env.physics
+    np.testing.assert_allclose(obs[:, 6:], env.states[:, p.robot_qpos], atol=1e-6)
+    names = [fe.STATE_LAYOUT[i] for i in range(6, 16)]
+    assert names[0] == "torso_lift" and names[-2:] == ["r_gripper_finger", "l_gripper_finger"]
+
+
+def test_gripper_motion_matches_gymnasium_robotics():
+    env = fe.FetchVecEnv("fetch_pick", 1, seed=0)
+    reference = gym.make("FetchPickAndPlace-v4").unwrapped
+    reference.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        action = rng.uniform(-1, 1, 4)
+        env.step(action[None])
+        observation = reference.step(action)[0]["observation"]
+        np.testing.assert_allclose(env.gripper_pos[0], observation[:3], atol=1e-4)
+        np.testing.assert_allclose(env.states[0, env.physics.finger_qpos], observation[9:11], atol=1e-4)
+
+
+def test_push_keeps_the_gripper_closed():
+    env = fe.FetchVecEnv("fetch_push", 1, seed=0)
+    for _ in range(5):
+        obs, *_ = env.step(np.array([[0.0, 0.0, 1.0]]))
+    assert (obs[0, 14:16] == 0).all()
+
+
+@pytest.mark.parametrize("noise", [1.0, 1.75, 2.0])
+def test_noise_scales_the_block_and_goal_boxes(noise):
+    env = fe.FetchVecEnv("fetch_push", 3000, noise=noise, seed=0)
+    start = env.physics.initial_gripper
+    block = env.object_pos[:, :2] - start[:2] - [0.0, fe.OFFSET]
+    goal = env.goal[:, :2] - start[:2] - [0.0, -fe.OFFSET]
+    for offsets, y_range in ((block, (0.0, 0.04)), (goal, (-0.04, 0.0))):
+        assert np.abs(offsets[:, 0]).max() <= 0.05 * noise + 1e-9
+        assert np.abs(offsets[:, 0]).max() > 0.045 * noise  # fills the box
+        assert offsets[:, 1].min() >= y_range[0] * noise - 1e-9 and offsets[:, 1].max() <= y_range[1] * noise + 1e-9
+        assert offsets[:, 1].max() - offsets[:, 1].min() > 0.036 * noise
+    np.testing.assert_allclose(env.goal[:, 2], env.physics.block_height)  # PUSH: on the table
+    pick = fe.FetchVecEnv("fetch_pick", 10, noise=noise, seed=0)
+    np.testing.assert_allclose(pick.goal[:, 2], pick.physics.block_height + 0.15)
+
+
+@pytest.mark.parametrize("noise", [0.0, -1.0, float("nan")])
+def test_bad_noise_raises(noise):
+    with pytest.raises(ValueError, match="noise"):
+        fe.FetchVecEnv("fetch_push", noise=noise)
+
+
+def test_unknown_variant_and_bad_actions_raise():
+    with pytest.raises(ValueError, match="fetch_push"):
+        fe.FetchVecEnv("fetch_slide")
+    env = fe.FetchVecEnv("fetch_pick", 2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((2, 4)))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\(2, 4\)"):
+        env.step(np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize("task", VARIANTS)
+def test_batch_equals_single_envs_step_for_step(task):
+    batch = fe.FetchVecEnv(task, 3, seed=20)
+    singles = [fe.FetchVecEnv(task, 1, seed=20 + i) for i in range(3)]
+    rng = np.random.default_rng(1)
+    for _ in range(65):  # through an autoreset
+        actions = rng.uniform(-1, 1, (3, batch.variant.action_dim))
+        obs, _, terminated, truncated, _ = batch.step(actions)
+        for i, env in enumerate(singles):
+            single_obs, _, single_terminated, single_truncated, _ = env.step(actions[i : i + 1])
+            np.testing.assert_array_equal(single_obs[0], obs[i])
+            assert (single_terminated[0], single_truncated[0]) == (terminated[i], truncated[i])
+
+
+def test_same_seed_same_episodes():
+    a, _ = make_env("fetch_pick", num_envs=3).reset(seed=4)
+    b, _ = make_env("fetch_pick", num_envs=3).reset(seed=4)
+    c, _ = make_env("fetch_pick", num_envs=3).reset(seed=5)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a[1:], c[:-1])
+    assert not np.array_equal(a, c)
+
+
+def test_success_ends_the_episode_and_autoresets():
+    env = fe.FetchVecEnv("fetch_push", 1, seed=0)
+    env.sensors[:, 3:6] = env.goal  # as if the block had just been pushed onto the goal
+    p = env.physics
+    env.states[:, [p.object_qpos, p.object_qpos + 1, p.object_qpos + 2]] = env.goal
+    _, reward, terminated, truncated, info = env.step(np.zeros((1, 3)))
+    assert terminated[0] and info["success"][0] and reward[0] == 1.0 and not truncated[0]
+    assert np.linalg.norm(info["final_obs"][0, 0:3]) < fe.SUCCESS_DISTANCE
+    assert env.elapsed_steps[0] == 0
+
+
+@pytest.mark.parametrize("task", VARIANTS)
+def test_the_expert_succeeds_on_fresh_seeds_at_noise_1(task):
+    env = fe.FetchVecEnv(task, 200, autoreset_mode=AutoresetMode.DISABLED)
+    obs, _ = env.reset(seed=777_000)
+    done = np.zeros(200, dtype=bool)
+    success = np.zeros(200, dtype=bool)
+    for _ in range(env.max_steps):
+        obs, _, terminated, truncated, _ = env.step(EXPERTS[task](obs))
+        success |= terminated & ~done
+        done |= terminated | truncated
+    assert success.mean() >= 0.95
+
+
+@pytest.mark.parametrize("task, count", [("fetch_push", 664), ("fetch_pick", 1000)])
+def test_committed_fetch_demos(task, count):
+    demos = load_demos(DEMOS_ROOT / f"{task}_noise1.0", task=task)
+    meta = demos.metadata
+    assert len(demos) == count and demos.state_shape == (16,)
+    assert meta["state_layout"] == list(fe.STATE_LAYOUT) and meta["params"]["noise"] == 1.0
+    for states, actions in zip(demos.observations, demos.actions):
+        assert actions.shape == (len(states) - 1, get_task(task).num_actions)
+        assert np.linalg.norm(states[-1, 0:3]) < fe.SUCCESS_DISTANCE  # ends with the block on the goal
+        assert (np.linalg.norm(states[:-1, 0:3], axis=1) >= fe.SUCCESS_DISTANCE).all()
+
+
+def test_cli_regenerates_the_committed_push_set_byte_for_byte(tmp_path):
+    reference = DEMOS_ROOT / "fetch_push_noise1.0"
+    meta = json.loads((reference / METADATA_FILE).read_text())
+    done = subprocess.run([sys.executable, *meta["command"].split()[1:], "--out", str(tmp_path / "regen")],
+                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
