@@ -34,8 +34,8 @@ from goalprox_tutorial.tasks import TASKS
 from goalprox_tutorial.training import METHODS, TrainConfig, train
 
 # train flags that a sweep sets for each run itself
-SWEEP_SETS = ("--task", "--method", "--coverage", "--seed", "--total-steps", "--torch-threads", "--out", "--quiet",
-              "--demos")
+SWEEP_SETS = ("--task", "--method", "--coverage", "--noise", "--seed", "--total-steps", "--torch-threads", "--out",
+              "--quiet", "--demos")
 
 
 def _command_line(argv: list[str]) -> str:
@@ -113,11 +113,17 @@ def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
     if reserved:
         raise ValueError(f"the sweep sets {reserved} for each run itself")
     build_parser().parse_args(["train", *extra, "--out", "-"])  # a bad flag fails here, not in every run
-    runs = sweep_runs(args.task, args.methods, args.coverages, args.seeds, Path(args.out))
-    for coverage in args.coverages:
-        demos = TrainConfig(task=args.task, coverage=coverage).demos_path()
+    knob = TASKS[args.task].knob
+    values = args.coverages if knob == "coverage" else args.noises
+    other = "--noises" if knob == "coverage" else "--coverages"
+    if (args.noises if knob == "coverage" else args.coverages) is not None:
+        raise ValueError(f"{args.task} sweeps over {knob}: use --{knob}s, not {other}")
+    values = values or ([1.0, 0.75, 0.5, 0.25] if knob == "coverage" else [1.0, 1.25, 1.75, 2.0])
+    runs = sweep_runs(args.task, args.methods, values, args.seeds, Path(args.out))
+    for value in values:
+        demos = TrainConfig.for_task(args.task, **{knob: value}).demos_path()
         if not (demos / "metadata.json").is_file():
-            raise FileNotFoundError(f"no demonstration set at {demos} for coverage {coverage}")
+            raise FileNotFoundError(f"no demonstration set at {demos} for {knob} {value}")
     failures = run_sweep(runs, args.total_steps, extra, args.processes, args.torch_threads)
     if failures:
         raise RuntimeError(f"{len(failures)} of {len(runs)} runs failed")
@@ -179,7 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--task", default="navigation", choices=sorted(TASKS))
     sweep.add_argument("--methods", type=_comma_list(str), required=True, help=f"comma-separated, of {list(METHODS)}")
-    sweep.add_argument("--coverages", type=_comma_list(float), default=[1.0, 0.75, 0.5, 0.25])
+    sweep.add_argument("--coverages", type=_comma_list(float), default=None,
+                       help="NAVIGATION, MAZE2D (default: 1.0,0.75,0.5,0.25)")
+    sweep.add_argument("--noises", type=_comma_list(float), default=None, help="FETCH (default: 1.0,1.25,1.75,2.0)")
     sweep.add_argument("--seeds", type=_comma_list(int), default=[0, 1, 2])
     sweep.add_argument("--total-steps", type=int, default=TrainConfig().total_steps)
     sweep.add_argument("--out", default=str(RESULTS_ROOT), help="results root (default: data/results)")

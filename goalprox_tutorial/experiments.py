@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.training import METHODS
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
@@ -33,8 +34,13 @@ def run_dir(task: str, setting: str, method: str, seed: int, root: Path = RESULT
 
 
 def coverage_setting(coverage: float) -> str:
-    """The setting name of a coverage, ``"cov0.25"`` (as ``TrainConfig.demos_path`` spells it)."""
+    """The setting name of a coverage, ``"cov0.25"`` (as ``TrainConfig.setting`` spells it)."""
     return f"cov{float(coverage)}"
+
+
+def setting_name(knob: str, value: float) -> str:
+    """``"cov0.25"`` for coverage 0.25, ``"noise1.75"`` for noise 1.75 (``TrainConfig.setting``)."""
+    return coverage_setting(value) if knob == "coverage" else f"noise{float(value)}"
 
 
 def read_metrics(directory: Path) -> list[dict[str, float]]:
@@ -97,13 +103,18 @@ def summary_markdown(task: str, root: Path = RESULTS_ROOT) -> str:
 
 @dataclass(frozen=True)
 class SweepRun:
-    """One run of a sweep and where it writes."""
+    """One run of a sweep and where it writes; ``value`` is its coverage or noise (``knob``)."""
 
     task: str
     method: str
-    coverage: float
+    knob: str
+    value: float
     seed: int
     directory: Path
+
+    @property
+    def setting(self) -> str:
+        return setting_name(self.knob, self.value)
 
     @property
     def finished(self) -> bool:
@@ -113,21 +124,24 @@ class SweepRun:
         """The ``train`` command line of this run; ``extra_args`` are passed on unchanged."""
         return [
             sys.executable, "-m", "goalprox_tutorial", "train", "--task", self.task, "--method", self.method,
-            "--coverage", str(self.coverage), "--seed", str(self.seed), "--total-steps", str(total_steps),
+            f"--{self.knob}", str(self.value), "--seed", str(self.seed), "--total-steps", str(total_steps),
             "--torch-threads", str(torch_threads), "--quiet", "--out", str(self.directory), *extra_args,
         ]
 
 
 def sweep_runs(
-    task: str, methods: list[str], coverages: list[float], seeds: list[int], root: Path = RESULTS_ROOT
+    task: str, methods: list[str], values: list[float], seeds: list[int], root: Path = RESULTS_ROOT
 ) -> list[SweepRun]:
-    """Every (method, coverage, seed) of a sweep, seed by seed (so a partial sweep has whole seeds)."""
+    """Every (method, setting, seed) of a sweep, seed by seed (so a partial sweep has whole seeds);
+    ``values`` are coverages (NAVIGATION, MAZE2D) or noise factors (FETCH)."""
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise ValueError(f"unknown method(s) {unknown}; expected some of {list(METHODS)}")
+    knob = get_task(task).knob
     return [
-        SweepRun(task, method, float(coverage), seed, run_dir(task, coverage_setting(coverage), method, seed, root))
-        for seed in seeds for coverage in coverages for method in methods
+        SweepRun(task, method, knob, float(value), seed,
+                 run_dir(task, setting_name(knob, value), method, seed, root))
+        for seed in seeds for value in values for method in methods
     ]
 
 
@@ -157,7 +171,7 @@ def run_sweep(
         futures = [pool.submit(execute, run) for run in todo]
         for count, future in enumerate(as_completed(futures), start=1):
             run, code, seconds = future.result()
-            name = f"{run.method} {coverage_setting(run.coverage)} seed{run.seed}"
+            name = f"{run.method} {run.setting} seed{run.seed}"
             if code == 0:
                 result = read_final(run.directory)
                 log(f"[{count}/{len(todo)}] {name}: goal completion {result['goal_completion']:.3f} "

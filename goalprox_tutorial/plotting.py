@@ -130,10 +130,26 @@ def plot_curves(
     return ax
 
 
+def plot_filmstrip(frames: np.ndarray, titles: list[str] | None = None, height: float = 2.0) -> Figure:
+    """Frames (F, H, W, 3) side by side in one row (e.g. from ``rendering.episode_frames``)."""
+    width = height * frames.shape[2] / frames.shape[1]
+    figure, axes = plt.subplots(1, len(frames), figsize=(width * len(frames), height), squeeze=False)
+    for i, (ax, frame) in enumerate(zip(axes[0], frames)):
+        ax.imshow(frame)
+        ax.set_axis_off()
+        if titles is not None:
+            ax.set_title(titles[i], fontsize=9)
+    figure.tight_layout()
+    return figure
+
+
 def setting_title(setting: str) -> str:
-    """A panel title for a results setting: ``"cov0.25"`` -> ``"coverage 25%"``."""
+    """A panel title for a results setting: ``"cov0.25"`` -> ``"coverage 25%"``,
+    ``"noise1.75"`` -> ``"noise 1.75x"``."""
     if setting.startswith("cov"):
         return f"coverage {float(setting[3:]):.0%}"
+    if setting.startswith("noise"):
+        return f"noise {float(setting[5:]):g}x"
     return setting
 
 

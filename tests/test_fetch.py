@@ -17,8 +17,8 @@ from helpers import DEMOS_ROOT, REPO_ROOT
 from goalprox_tutorial import load_demos, make_env
 from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
 from goalprox_tutorial.experts import fetch_pick_expert_actions, fetch_push_expert_actions
-from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.tasks import fetch as fe
+from goalprox_tutorial.tasks import get_task
 
 gym.register_envs(gymnasium_robotics)
 EXPERTS = {"fetch_push": fetch_push_expert_actions, "fetch_pick": fetch_pick_expert_actions}

@@ -73,3 +73,15 @@ def test_curves_are_read_by_setting_and_method_and_plotted(tmp_path):
 def test_plot_of_nothing_says_so(tmp_path):
     done = cli("plot", "--results", str(tmp_path), "--out", str(tmp_path / "figure.png"))
     assert done.returncode != 0 and "no finished runs" in done.stderr
+
+
+def test_fetch_sweeps_run_over_noise_factors(tmp_path):
+    from goalprox_tutorial.experiments import sweep_runs
+
+    (run,) = sweep_runs("fetch_push", ["goalprox"], [1.75], [2], tmp_path)
+    assert run.directory == tmp_path / "fetch_push" / "noise1.75" / "goalprox" / "seed2"
+    command = run.command(4096, 1, [])
+    assert command[command.index("--noise") + 1] == "1.75" and "--coverage" not in command
+    done = subprocess.run([sys.executable, "-m", "goalprox_tutorial", "sweep", "--task", "fetch_push", "--methods",
+                           "bc", "--coverages", "0.5", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode != 0 and "use --noises" in done.stderr

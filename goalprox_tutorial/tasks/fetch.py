@@ -343,12 +343,15 @@ def render_frames(
     renderer = _renderer(variant, width, height)
     target = mujoco.mj_name2id(p.model, mujoco.mjtObj.mjOBJ_SITE, "target0")
     camera = mujoco.MjvCamera()
-    camera.lookat[:] = (1.3, 0.75, 0.45)
-    camera.distance, camera.azimuth, camera.elevation = 1.4, 132.0, -20.0
+    camera.lookat[:] = (1.34, 0.75, 0.45)
+    camera.distance, camera.azimuth, camera.elevation = 0.9, 150.0, -25.0
+    p.model.site_rgba[target], p.model.site_size[target, 0] = (0.9, 0.1, 0.1, 1.0), 0.02
     frames = []
     for state, goal in zip(np.asarray(states), np.asarray(goals)):  # frames to draw, not a simulation
         mujoco.mj_setState(p.model, p.data, state, p.state_spec)
-        p.model.site_pos[target] = goal  # a site of the world body: its position is the goal
+        mujoco.mj_forward(p.model, p.data)
+        offset = p.data.site_xpos[target] - p.model.site_pos[target]  # of the body holding the site
+        p.model.site_pos[target] = goal - offset
         mujoco.mj_forward(p.model, p.data)
         renderer.update_scene(p.data, camera=camera)
         frames.append(renderer.render().copy())

@@ -349,5 +349,5 @@ def _top_camera() -> mujoco.MjvCamera:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
     camera.lookat[:] = (0.0, 0.0, 0.0)
-    camera.distance, camera.elevation, camera.azimuth = 11.0, -90.0, 90.0
+    camera.distance, camera.elevation, camera.azimuth = 9.0, -90.0, 90.0
     return camera
