@@ -130,6 +130,32 @@ def plot_curves(
     return ax
 
 
+def plot_maze(
+    coverage: float | None = None, demos: Demonstrations | None = None, ax: Axes | None = None,
+    title: str | None = None,
+) -> Axes:
+    """The MAZE2D maze (walls dark) in world coordinates; with ``coverage`` its start cells (blue
+    squares) and goal cells (red circles); with ``demos`` the paths of the demonstrations."""
+    from goalprox_tutorial.tasks import maze2d
+
+    ax = _axes(ax)
+    half = maze2d.MAZE_MAP.shape[0] / 2
+    ax.imshow(maze2d.MAZE_MAP, cmap="Greys", vmin=0, vmax=1.6, extent=(-half, half, -half, half))
+    if coverage is not None:
+        starts, goals = (maze2d.cell_centres(maze2d.FREE_CELLS[c]) for c in maze2d.coverage_cells(coverage))
+        ax.scatter(starts[:, 0] - 0.15, starts[:, 1], marker="s", s=60, color="tab:blue", label="start cells")
+        ax.scatter(goals[:, 0] + 0.15, goals[:, 1], marker="o", s=60, color="tab:red", label="goal cells")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=2, fontsize=7, frameon=False)
+    for states in ([] if demos is None else demos.observations):
+        ax.plot(states[:, 0], states[:, 1], lw=0.8, alpha=0.6)
+        ax.plot(*states[-1, 4:6], "k*", ms=5)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title or ("MAZE2D" if coverage is None else
+                           f"coverage {coverage:.0%}: {len(maze2d.coverage_cells(coverage)[0])} start and goal cells"))
+    return ax
+
+
 def plot_filmstrip(frames: np.ndarray, titles: list[str] | None = None, height: float = 2.0) -> Figure:
     """Frames (F, H, W, 3) side by side in one row (e.g. from ``rendering.episode_frames``)."""
     width = height * frames.shape[2] / frames.shape[1]
