@@ -47,6 +47,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from mujoco import rollout
 
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
+from goalprox_tutorial.tasks.navigation import validate_coverage
 
 # gymnasium-robotics.envs.maze.maps.MEDIUM_MAZE (1 = wall), copied so the task is readable here
 MAZE_MAP = np.array([
@@ -70,14 +71,6 @@ POSITION_NOISE = 0.25
 MAX_SPEED = 5.0
 COVERAGE_SEEDS = (0, 1)  # the permutations of free cells for starts and for goals
 _CENTRE = MAZE_MAP.shape[0] / 2
-
-
-def validate_coverage(coverage: float) -> float:
-    """Return ``coverage`` as a float, or raise if it is not in (0, 1]."""
-    coverage = float(coverage)
-    if not 0.0 < coverage <= 1.0:
-        raise ValueError(f"coverage must be in (0, 1], got {coverage}")
-    return coverage
 
 
 def cell_centres(cells: np.ndarray) -> np.ndarray:
