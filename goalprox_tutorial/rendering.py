@@ -64,7 +64,7 @@ def _snapshot(task: str, env: Any) -> Any:
     """What drawing one moment needs: the state for the grid and the maze, physics for FETCH."""
     if task in fetch.VARIANTS:
         return env.states[0].copy(), env.goal[0].copy()
-    return env._observe()[0].copy()
+    return env.observe()[0].copy()
 
 
 def _draw(task: str, snapshots: list[Any]) -> np.ndarray:

@@ -36,9 +36,10 @@ from typing import Any
 import gymnasium as gym
 import mujoco
 import numpy as np
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 from mujoco import rollout
 
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 
 ROBOT_JOINTS = (
@@ -177,14 +178,14 @@ def _observation_space() -> gym.spaces.Box:
     return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
 
 
-class FetchVecEnv(VectorEnv):
+class FetchVecEnv(BatchedTaskEnv):
     """``num_envs`` copies of FETCH PUSH or PICK (``variant``) stepped together.
 
-    The ``gymnasium.vector.VectorEnv`` interface of the other tasks: SAME_STEP autoreset with the
-    true last observation in ``info["final_obs"]`` (where ``info["_final_obs"]``),
-    ``info["success"]`` (num_envs,) bool, ``reset(seed=s)`` seeds copy ``i`` with ``s + i``.
+    The ``gymnasium.vector.VectorEnv`` of ``batched.BatchedTaskEnv`` (SAME_STEP autoreset with the
+    true last observation in ``info["final_obs"]``, ``reset(seed=s)`` seeds copy ``i`` with
+    ``s + i``); observations (num_envs, 16), ``info["success"]`` (num_envs,) bool.
     ``object_pos``, ``gripper_pos`` (num_envs, 3) and ``goal`` (num_envs, 3) are kept in world
-    coordinates for experts and rendering.
+    coordinates for experts and rendering; ``states`` (num_envs, nstate) is the full physics state.
     """
 
     def __init__(
@@ -198,25 +199,12 @@ class FetchVecEnv(VectorEnv):
     ) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"unknown Fetch variant {variant!r}; expected one of {list(VARIANTS)}")
-        if autoreset_mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
-            raise ValueError(f"autoreset_mode must be SAME_STEP or DISABLED, got {autoreset_mode}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
         self.variant = VARIANTS[variant]
-        self.max_steps = self.variant.max_steps if max_steps is None else int(max_steps)
-        if self.max_steps < 1:
-            raise ValueError(f"max_steps must be at least 1, got {self.max_steps}")
-        self.metadata = {"autoreset_mode": autoreset_mode, "render_modes": []}
-        self.num_envs = int(num_envs)
+        action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.variant.action_dim,), dtype=np.float32)
+        max_steps = self.variant.max_steps if max_steps is None else int(max_steps)
+        super().__init__(num_envs, max_steps, _observation_space(), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
         self.physics = physics(variant)
-        self.single_observation_space = _observation_space()
-        self.single_action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.variant.action_dim,), dtype=np.float32)
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
-        self._seeds = np.zeros(num_envs, dtype=np.uint64)
-        self._episodes = np.zeros(num_envs, dtype=np.uint64)
-        self._needs_reset = True
         if seed is not None:
             self.reset(seed=seed)
 
@@ -225,29 +213,11 @@ class FetchVecEnv(VectorEnv):
         """The parameters that define this task, as stored with demonstrations."""
         return {"noise": self.noise, "max_steps": self.max_steps, "success_distance": SUCCESS_DISTANCE}
 
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Start a new episode in every copy. Returns obs (num_envs, 16) and info."""
-        if seed is None:
-            if self._needs_reset:
-                entropy = np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0]
-                self._seeds = entropy + np.arange(self.num_envs, dtype=np.uint64)
-                self._episodes[:] = 0
-            else:
-                self._episodes += np.uint64(1)
-        else:
-            seeds = np.arange(self.num_envs) + seed if np.isscalar(seed) else np.asarray(seed)
-            if seeds.shape != (self.num_envs,) or (seeds < 0).any():
-                raise ValueError(f"seed must be a non-negative int or {self.num_envs} of them")
-            self._seeds = seeds.astype(np.uint64)
-            self._episodes[:] = 0
-        self._needs_reset = False
+    def _allocate(self) -> None:
         p = self.physics
         self.states = np.tile(p.initial_state, (self.num_envs, 1))
         self.sensors = np.tile(p.initial_sensors, (self.num_envs, 1))
         self.goal = np.zeros((self.num_envs, 3))
-        self.elapsed_steps = np.zeros(self.num_envs, dtype=np.int64)
-        self._start_episodes(np.ones(self.num_envs, dtype=bool))
-        return self._observe(), {}
 
     def _start_episodes(self, which: np.ndarray) -> None:
         p = self.physics
@@ -257,7 +227,6 @@ class FetchVecEnv(VectorEnv):
         states[:, [p.object_qpos, p.object_qpos + 1]] = block
         sensors[:, 3:5] = block  # the block's site is its centre
         self.states[which], self.sensors[which], self.goal[which] = states, sensors, goal
-        self.elapsed_steps[which] = 0
 
     @property
     def gripper_pos(self) -> np.ndarray:
@@ -267,70 +236,30 @@ class FetchVecEnv(VectorEnv):
     def object_pos(self) -> np.ndarray:
         return self.sensors[:, 3:6]
 
-    def _observe(self) -> np.ndarray:
+    def observe(self) -> np.ndarray:
+        """The states (num_envs, 16) of ``STATE_LAYOUT``."""
         joints = self.states[:, self.physics.robot_qpos]
         return np.concatenate([self.goal - self.object_pos, self.gripper_pos - self.object_pos, joints],
                               axis=1).astype(np.float32)
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
-        """Move every gripper by ``actions`` (num_envs, action_dim) in [-1, 1] (clipped)."""
-        if self._needs_reset:
-            raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float64)
-        shape = (self.num_envs, self.variant.action_dim)
-        if actions.shape != shape or not np.isfinite(actions).all():
-            raise ValueError(f"actions must be finite, of shape {shape}, got shape {actions.shape}")
+    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        """Move every gripper by ``actions`` (num_envs, action_dim) in [-1, 1] (clipped); the block
+        within ``SUCCESS_DISTANCE`` of the goal ends the episode."""
         self.states, self.sensors = self.physics.step(self.states, self.sensors, actions)
-        self.elapsed_steps += 1
         terminated = np.linalg.norm(self.object_pos - self.goal, axis=1) < SUCCESS_DISTANCE
-        truncated = ~terminated & (self.elapsed_steps >= self.max_steps)
-        obs = self._observe()
-        info: dict[str, Any] = {"success": terminated.copy()}
-        done = terminated | truncated
-        if done.any() and self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
-            info["final_obs"] = obs.copy()
-            info["_final_obs"] = done
-            self._episodes[done] += np.uint64(1)
-            self._start_episodes(done)
-            obs[done] = self._observe()[done]
-        return obs, terminated.astype(np.float32), terminated, truncated, info
+        return terminated.astype(np.float32), terminated, {"success": terminated.copy()}
 
 
-class FetchEnv(gym.Env):
+class FetchEnv(SingleTaskEnv):
     """A single FETCH environment (``gymnasium.Env``), the same dynamics as one batch copy."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     def __init__(self, variant: str, noise: float = 1.0, max_steps: int | None = None,
                  render_mode: str | None = None) -> None:
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.render_mode = render_mode
-        self._batch = FetchVecEnv(variant, 1, noise, max_steps, autoreset_mode=AutoresetMode.DISABLED)
-        self.observation_space = _observation_space()
-        self.action_space = self._batch.single_action_space
-        self._episode_over = False
+        super().__init__(FetchVecEnv(variant, 1, noise, max_steps, autoreset_mode=AutoresetMode.DISABLED), render_mode)
 
-    @property
-    def params(self) -> dict[str, Any]:
-        return self._batch.params
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        obs, _ = self._batch.reset(seed=seed)
-        self._episode_over = False
-        return obs[0], {}
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        if self._episode_over:
-            raise RuntimeError("the episode is over: call reset()")
-        obs, reward, terminated, truncated, info = self._batch.step(np.asarray(action, dtype=np.float64)[None])
-        self._episode_over = bool(terminated[0] or truncated[0])
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), {"success": bool(terminated[0])}
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
+    def _render(self) -> np.ndarray:
         return render_frames(self._batch.variant.name, self._batch.states[:1], self._batch.goal[:1])[0]
 
 

@@ -43,9 +43,10 @@ from typing import Any
 import gymnasium as gym
 import mujoco
 import numpy as np
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 from mujoco import rollout
 
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 from goalprox_tutorial.tasks.navigation import validate_coverage
 
@@ -166,13 +167,14 @@ def _observation_space() -> gym.spaces.Box:
     return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
 
 
-class Maze2DVecEnv(VectorEnv):
+class Maze2DVecEnv(BatchedTaskEnv):
     """``num_envs`` copies of MAZE2D stepped together (one ``mujoco.rollout`` call per step).
 
-    The ``gymnasium.vector.VectorEnv`` interface of ``navigation.NavigationVecEnv``: SAME_STEP
-    autoreset with the true last observation in ``info["final_obs"]`` (where ``info["_final_obs"]``),
-    ``info["success"]`` (num_envs,) bool, ``reset(seed=s)`` seeds copy ``i`` with ``s + i``.
-    The attributes ``qpos``, ``qvel``, ``goal`` (num_envs, 2) hold the simulator state.
+    The ``gymnasium.vector.VectorEnv`` of ``batched.BatchedTaskEnv`` (SAME_STEP autoreset with the
+    true last observation in ``info["final_obs"]``, ``reset(seed=s)`` seeds copy ``i`` with
+    ``s + i``); observations (num_envs, 6). ``info["success"]`` and ``info["at_goal"]``
+    (num_envs,) bool as in the module docstring. The attributes ``qpos``, ``qvel``, ``goal``
+    (num_envs, 2) hold the simulator state.
     """
 
     def __init__(
@@ -184,25 +186,11 @@ class Maze2DVecEnv(VectorEnv):
         seed: int | None = None,
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
     ) -> None:
-        if autoreset_mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
-            raise ValueError(f"autoreset_mode must be SAME_STEP or DISABLED, got {autoreset_mode}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-        if max_steps < 1:
-            raise ValueError(f"max_steps must be at least 1, got {max_steps}")
-        self.metadata = {"autoreset_mode": autoreset_mode, "render_modes": []}
-        self.num_envs = int(num_envs)
+        action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
+        super().__init__(num_envs, max_steps, _observation_space(), action_space, autoreset_mode)
         self.coverage = validate_coverage(coverage)
-        self.max_steps = int(max_steps)
         self.terminate_on_success = bool(terminate_on_success)
         self.start_cells, self.goal_cells = coverage_cells(self.coverage)
-        self.single_observation_space = _observation_space()
-        self.single_action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
-        self._seeds = np.zeros(num_envs, dtype=np.uint64)
-        self._episodes = np.zeros(num_envs, dtype=np.uint64)
-        self._needs_reset = True
         if seed is not None:
             self.reset(seed=seed)
 
@@ -214,63 +202,32 @@ class Maze2DVecEnv(VectorEnv):
             "coverage_seeds": list(COVERAGE_SEEDS), "success_distance": SUCCESS_DISTANCE,
         }
 
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Start a new episode in every copy. Returns obs (num_envs, 6) and info."""
-        if seed is None:
-            if self._needs_reset:  # never seeded: fresh entropy, as gymnasium does
-                entropy = np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0]
-                self._seeds = entropy + np.arange(self.num_envs, dtype=np.uint64)
-                self._episodes[:] = 0
-            else:
-                self._episodes += np.uint64(1)
-        else:
-            seeds = np.arange(self.num_envs) + seed if np.isscalar(seed) else np.asarray(seed)
-            if seeds.shape != (self.num_envs,) or (seeds < 0).any():
-                raise ValueError(f"seed must be a non-negative int or {self.num_envs} of them")
-            self._seeds = seeds.astype(np.uint64)
-            self._episodes[:] = 0
-        self._needs_reset = False
+    def _allocate(self) -> None:
         self.qpos = np.zeros((self.num_envs, 2))
         self.qvel = np.zeros((self.num_envs, 2))
         self.goal = np.zeros((self.num_envs, 2))
-        self.elapsed_steps = np.zeros(self.num_envs, dtype=np.int64)
-        self._start_episodes(np.ones(self.num_envs, dtype=bool))
-        return self._observe(), {}
 
     def _start_episodes(self, which: np.ndarray) -> None:
         start, goal = sample_episodes(self._seeds[which], self._episodes[which], self.start_cells, self.goal_cells)
         self.qpos[which], self.qvel[which], self.goal[which] = start, 0.0, goal
-        self.elapsed_steps[which] = 0
 
-    def _observe(self) -> np.ndarray:
+    def observe(self) -> np.ndarray:
+        """The states (num_envs, 6): position, velocity, goal."""
         return np.concatenate([self.qpos, self.qvel, self.goal], axis=1).astype(np.float32)
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
-        """Push every ball by ``actions`` (num_envs, 2) in [-1, 1] (clipped)."""
-        if self._needs_reset:
-            raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float64)
-        if actions.shape != (self.num_envs, 2) or not np.isfinite(actions).all():
-            raise ValueError(f"actions must be finite, of shape ({self.num_envs}, 2), got shape {actions.shape}")
+    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        """Push every ball by ``actions`` (num_envs, 2) in [-1, 1] (clipped); reward = at the goal."""
         self.qpos, self.qvel = step_physics(self.qpos, self.qvel, actions)
-        self.elapsed_steps += 1
         at_goal = np.linalg.norm(self.qpos - self.goal, axis=1) <= SUCCESS_DISTANCE
-        terminated = at_goal if self.terminate_on_success else np.zeros(self.num_envs, dtype=bool)
-        truncated = ~terminated & (self.elapsed_steps >= self.max_steps)
-        success = terminated if self.terminate_on_success else at_goal & truncated
-        obs = self._observe()
-        info: dict[str, Any] = {"success": success, "at_goal": at_goal}
-        done = terminated | truncated
-        if done.any() and self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
-            info["final_obs"] = obs.copy()
-            info["_final_obs"] = done
-            self._episodes[done] += np.uint64(1)
-            self._start_episodes(done)
-            obs[done] = self._observe()[done]
-        return obs, at_goal.astype(np.float32), terminated, truncated, info
+        if self.terminate_on_success:
+            terminated = success = at_goal
+        else:  # a success only if at the goal at the episode's last step
+            terminated = np.zeros(self.num_envs, dtype=bool)
+            success = at_goal & (self.elapsed_steps >= self.max_steps)
+        return at_goal.astype(np.float32), terminated, {"success": success, "at_goal": at_goal}
 
 
-class Maze2DEnv(gym.Env):
+class Maze2DEnv(SingleTaskEnv):
     """A single MAZE2D environment (``gymnasium.Env``), the same dynamics as one batch copy.
 
     ``render()`` (``render_mode="rgb_array"``) draws the maze with gymnasium-robotics' renderer
@@ -283,37 +240,11 @@ class Maze2DEnv(gym.Env):
         self, coverage: float = 1.0, max_steps: int = DEFAULT_MAX_STEPS, terminate_on_success: bool = False,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.render_mode = render_mode
-        self._batch = Maze2DVecEnv(1, coverage, max_steps, terminate_on_success, autoreset_mode=AutoresetMode.DISABLED)
-        self.observation_space = _observation_space()
-        self.action_space = self._batch.single_action_space
-        self._episode_over = False
+        batch = Maze2DVecEnv(1, coverage, max_steps, terminate_on_success, autoreset_mode=AutoresetMode.DISABLED)
+        super().__init__(batch, render_mode)
 
-    @property
-    def params(self) -> dict[str, Any]:
-        return self._batch.params
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        obs, _ = self._batch.reset(seed=seed)
-        self._episode_over = False
-        return obs[0], {}
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        if self._episode_over:
-            raise RuntimeError("the episode is over: call reset()")
-        obs, reward, terminated, truncated, info = self._batch.step(np.asarray(action, dtype=np.float64)[None])
-        self._episode_over = bool(terminated[0] or truncated[0])
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), {
-            "success": bool(info["success"][0]), "at_goal": bool(info["at_goal"][0]),
-        }
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
-        return render_states(self._batch._observe())[0]
+    def _render(self) -> np.ndarray:
+        return render_states(self._batch.observe())[0]
 
 
 def render_states(states: np.ndarray, width: int = 240, height: int = 240) -> np.ndarray:

@@ -27,8 +27,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv
 from goalprox_tutorial.tasks.counter_random import episode_random_integers
 
 GRID_SIZE = 19
@@ -165,18 +166,14 @@ def _observation_space() -> gym.spaces.Box:
     return gym.spaces.Box(0, 1, shape=STATE_SHAPE, dtype=np.uint8)
 
 
-class NavigationVecEnv(VectorEnv):
+class NavigationVecEnv(BatchedTaskEnv):
     """``num_envs`` copies of NAVIGATION stepped together as array operations.
 
-    Follows ``gymnasium.vector.VectorEnv``: ``step`` returns batched
-    ``(obs, reward, terminated, truncated, info)`` with termination (goal reached) and truncation
-    (time limit) separate. Autoreset mode is ``SAME_STEP``: a copy whose episode ended is reset in
-    the same ``step`` call, ``obs`` holds its new first observation, and the true last observation
-    is in ``info["final_obs"]`` (shape (num_envs, 19, 19, 4), valid where ``info["_final_obs"]``).
-    ``info["success"]`` (num_envs,) bool marks copies that reached their goal on this step.
-    With ``autoreset_mode=AutoresetMode.DISABLED`` nothing is reset until ``reset()`` is called.
-
-    ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (or ``seed[i]`` for a list of seeds).
+    The ``gymnasium.vector.VectorEnv`` of ``batched.BatchedTaskEnv`` (SAME_STEP autoreset with the
+    true last observation in ``info["final_obs"]``, ``reset(seed=s)`` seeds copy ``i`` with
+    ``s + i``); observations (num_envs, 19, 19, 4). ``info["success"]`` (num_envs,) bool marks
+    copies that reached their goal on this step. ``walls`` (num_envs, 19, 19), ``agent`` and
+    ``goal`` (num_envs, 2) hold the layout.
     """
 
     def __init__(
@@ -187,24 +184,9 @@ class NavigationVecEnv(VectorEnv):
         seed: int | None = None,
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
     ) -> None:
-        if autoreset_mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
-            raise ValueError(f"autoreset_mode must be SAME_STEP or DISABLED, got {autoreset_mode}")
-        self.metadata = {"autoreset_mode": autoreset_mode, "render_modes": []}
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-        if max_steps < 1:
-            raise ValueError(f"max_steps must be at least 1, got {max_steps}")
-        self.num_envs = int(num_envs)
+        super().__init__(num_envs, max_steps, _observation_space(), gym.spaces.Discrete(NUM_ACTIONS), autoreset_mode)
         self.coverage = validate_coverage(coverage)
-        self.max_steps = int(max_steps)
         self.allowed_cells = coverage_cells(self.coverage)
-        self.single_observation_space = _observation_space()
-        self.single_action_space = gym.spaces.Discrete(NUM_ACTIONS)
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
-        self._seeds = np.zeros(num_envs, dtype=np.uint64)
-        self._episodes = np.zeros(num_envs, dtype=np.uint64)
-        self._needs_reset = True
         if seed is not None:
             self.reset(seed=seed)
 
@@ -213,67 +195,32 @@ class NavigationVecEnv(VectorEnv):
         """The parameters that define this task, as stored with demonstrations."""
         return {"coverage": self.coverage, "max_steps": self.max_steps, "coverage_seed": COVERAGE_SEED}
 
-    def reset(
-        self, *, seed: int | list[int] | None = None, options: dict | None = None
-    ) -> tuple[np.ndarray, dict]:
-        """Start a new episode in every copy. Returns obs (num_envs, 19, 19, 4) and info."""
-        if seed is None:
-            if self._needs_reset:  # never seeded: draw fresh entropy, as gymnasium does
-                entropy = np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0]
-                self._seeds = entropy + np.arange(self.num_envs, dtype=np.uint64)
-                self._episodes[:] = 0
-            else:
-                self._episodes += np.uint64(1)
-        else:
-            seeds = np.arange(self.num_envs) + seed if np.isscalar(seed) else np.asarray(seed)
-            if seeds.shape != (self.num_envs,) or (seeds < 0).any():
-                raise ValueError(f"seed must be a non-negative int or {self.num_envs} of them")
-            self._seeds = seeds.astype(np.uint64)
-            self._episodes[:] = 0
-        self._needs_reset = False
+    def _allocate(self) -> None:
         self.walls = np.zeros((self.num_envs, GRID_SIZE, GRID_SIZE), dtype=bool)
         self.agent = np.zeros((self.num_envs, 2), dtype=np.int64)
         self.goal = np.zeros((self.num_envs, 2), dtype=np.int64)
-        self.elapsed_steps = np.zeros(self.num_envs, dtype=np.int64)
-        self._start_episodes(np.ones(self.num_envs, dtype=bool))
-        return self._observe(), {}
 
     def _start_episodes(self, which: np.ndarray) -> None:
-        """Lay out new episodes for the copies where ``which`` (num_envs,) is True."""
         doors, agent, goal = sample_layouts(self._seeds[which], self._episodes[which], self.allowed_cells)
         self.walls[which] = walls_from_doors(doors)
         self.agent[which] = agent
         self.goal[which] = goal
-        self.elapsed_steps[which] = 0
 
-    def _observe(self) -> np.ndarray:
+    def observe(self) -> np.ndarray:
+        """The one-hot states (num_envs, 19, 19, 4)."""
         return render_states(self.walls, self.agent, self.goal)
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
-        """Move every agent by ``actions`` (num_envs,) ints in 0..3."""
-        if self._needs_reset:
-            raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,) or not np.isin(actions, range(NUM_ACTIONS)).all():
-            raise ValueError(f"actions must be {self.num_envs} integers in 0..3, got {actions!r}")
-        self.agent = move_agents(self.walls, self.agent, actions.astype(np.int64))
-        self.elapsed_steps += 1
+    def _observe_copies(self, which: np.ndarray) -> np.ndarray:
+        return render_states(self.walls[which], self.agent[which], self.goal[which])
+
+    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        """Move every agent by ``actions`` (num_envs,) in 0..3; reaching the goal ends the episode."""
+        self.agent = move_agents(self.walls, self.agent, actions)
         terminated = (self.agent == self.goal).all(axis=1)
-        truncated = ~terminated & (self.elapsed_steps >= self.max_steps)
-        reward = terminated.astype(np.float32)
-        obs = self._observe()
-        info: dict[str, Any] = {"success": terminated.copy()}
-        done = terminated | truncated
-        if done.any() and self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
-            info["final_obs"] = obs.copy()
-            info["_final_obs"] = done
-            self._episodes[done] += np.uint64(1)
-            self._start_episodes(done)
-            obs[done] = render_states(self.walls[done], self.agent[done], self.goal[done])
-        return obs, reward, terminated, truncated, info
+        return terminated.astype(np.float32), terminated, {"success": terminated.copy()}
 
 
-class NavigationEnv(gym.Env):
+class NavigationEnv(SingleTaskEnv):
     """A single NAVIGATION environment (``gymnasium.Env``), the same dynamics as one batch copy.
 
     ``reset(seed=s)`` then plays episodes 0, 1, 2, ... of seed ``s``, exactly as copy ``i`` of a
@@ -288,41 +235,15 @@ class NavigationEnv(gym.Env):
         max_steps: int = DEFAULT_MAX_STEPS,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.render_mode = render_mode
-        self._batch = NavigationVecEnv(
-            num_envs=1, coverage=coverage, max_steps=max_steps, autoreset_mode=AutoresetMode.DISABLED
-        )
-        self.observation_space = _observation_space()
-        self.action_space = gym.spaces.Discrete(NUM_ACTIONS)
-        self._episode_over = False
-
-    @property
-    def params(self) -> dict[str, Any]:
-        return self._batch.params
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        obs, _ = self._batch.reset(seed=seed)
-        self._episode_over = False
-        return obs[0], {}
-
-    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
-        if self._episode_over:
-            raise RuntimeError("the episode is over: call reset()")
-        obs, reward, terminated, truncated, info = self._batch.step(np.array([action]))
-        self._episode_over = bool(terminated[0] or truncated[0])
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), {"success": bool(terminated[0])}
+        batch = NavigationVecEnv(1, coverage, max_steps, autoreset_mode=AutoresetMode.DISABLED)
+        super().__init__(batch, render_mode)
 
     def state(self) -> np.ndarray:
         """The current one-hot state (19, 19, 4)."""
-        return render_states(self._batch.walls, self._batch.agent, self._batch.goal)[0]
+        return self._batch.observe()[0]
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode == "rgb_array":
-            return states_to_rgb(self.state())
-        return None
+    def _render(self) -> np.ndarray:
+        return states_to_rgb(self.state())
 
 
 def channel_cells(states: np.ndarray, channel: int) -> np.ndarray:
