@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -49,7 +50,7 @@ def random_rollout(num_envs: int, num_steps: int, max_steps: int = 50, seed: int
     env = make_env("navigation", num_envs=num_envs, max_steps=max_steps, coverage=1.0)
     obs, _ = env.reset(seed=seed)
     torch.manual_seed(seed)
-    return collect_rollout(env, UniformPolicy(4), obs, num_steps)[0]
+    return collect_rollout(env, UniformPolicy(gym.spaces.Discrete(4)), obs, num_steps)[0]
 
 
 # --- (s, s') pairs ----------------------------------------------------------------------------
@@ -219,11 +220,11 @@ def test_inverse_model_learns_the_moves_from_random_play():
     torch.manual_seed(0)
     env = make_env("navigation", num_envs=32, max_steps=50, coverage=1.0)
     obs, _ = env.reset(seed=0)
-    model = InverseDynamics((19, 19, 4), 4, "spatial")
+    model = InverseDynamics((19, 19, 4), gym.spaces.Discrete(4), "spatial")
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
     generator = torch.Generator().manual_seed(0)
     for _ in range(24):
-        rollout, obs = collect_rollout(env, UniformPolicy(4), obs, 32)
+        rollout, obs = collect_rollout(env, UniformPolicy(gym.spaces.Discrete(4)), obs, 32)
         inverse_update(model, optimizer, rollout.states.flatten(0, 1), rollout.actions.flatten(),
                        rollout.next_states().flatten(0, 1), 64, generator)
     held_out = random_rollout(num_envs=32, num_steps=32, seed=12_345)

@@ -8,17 +8,21 @@ import subprocess
 import sys
 import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 from helpers import DEMOS_ROOT, REPO_ROOT
 
 from goalprox_tutorial import load_demos, make_env, make_single_env
+from goalprox_tutorial.baselines.bco import InverseDynamics, UniformPolicy, inverse_update
 from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
 from goalprox_tutorial.experts import MAZE_NEXT_CELLS, maze_expert_actions
 from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.tasks import maze2d as mz
+from goalprox_tutorial.training import collect_rollout
 
 # D4RL maze2d-medium, written out here on purpose (1 = wall)
 MEDIUM = [
@@ -281,7 +285,7 @@ def test_maze_settings_are_tables_2_and_3():
     assert TrainConfig.for_task("navigation") == TrainConfig()
 
 
-@pytest.mark.parametrize("method", ["goalprox", "gaifo-s", "gail", "bc"])
+@pytest.mark.parametrize("method", ["goalprox", "gaifo-s", "gail", "bc", "bco"])
 def test_cli_trains_maze2d(tmp_path, method):
     out = tmp_path / method
     done = subprocess.run(
@@ -298,10 +302,31 @@ def test_cli_trains_maze2d(tmp_path, method):
     assert 0.0 <= final["goal_completion"] <= 1.0 and final["task"] == "maze2d"
 
 
-@pytest.mark.parametrize("method", ["bco", "sqil"])
-def test_discrete_only_baselines_refuse_maze2d_clearly(tmp_path, method):
+def test_sqil_refuses_maze2d_clearly(tmp_path):
     done = subprocess.run(
-        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", "maze2d", "--method", method,
+        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", "maze2d", "--method", "sqil",
          "--coverage", "0.5", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120,
     )
     assert done.returncode != 0 and "discrete actions" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_bco_inverse_model_learns_the_ball_dynamics_from_random_play():
+    torch.manual_seed(0)
+    space = gym.spaces.Box(-1.0, 1.0, shape=mz.ACTION_SHAPE)
+    explorer = UniformPolicy(space)
+    env = make_env("maze2d", num_envs=32, coverage=1.0)
+    obs, _ = env.reset(seed=0)
+    model = InverseDynamics(mz.STATE_SHAPE, space)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    generator = torch.Generator().manual_seed(0)
+    for _ in range(24):
+        rollout, obs = collect_rollout(env, explorer, obs, 32)
+        inverse_update(model, optimizer, rollout.states.flatten(0, 1), rollout.actions.flatten(0, 1),
+                       rollout.next_states().flatten(0, 1), 64, generator)
+    held_out_env = make_env("maze2d", num_envs=32, coverage=1.0)
+    held_out, _ = collect_rollout(held_out_env, explorer, held_out_env.reset(seed=12_345)[0], 32)
+    actions = held_out.actions.flatten(0, 1)
+    assert ((actions >= -1) & (actions <= 1)).all()
+    inferred = model.infer(held_out.states.flatten(0, 1), held_out.next_states().flatten(0, 1))
+    squared_error = ((inferred - actions) ** 2).sum(-1).mean()
+    assert squared_error < 0.05  # predicting 0 would give 2/3 (two uniform [-1, 1] components)

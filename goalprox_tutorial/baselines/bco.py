@@ -7,7 +7,7 @@ with the actions it infers, and clones those (``bc.clone``):
 
     play a uniformly random policy for bco_pre_steps steps, training I on its transitions
     repeat while the step budget lasts:
-        infer a_t = argmax_a I(a | s_t, s_{t+1}) for every demonstration step
+        infer a_t = argmax_a I(a | s_t, s_{t+1}) for every demonstration step (continuous: I's prediction)
         BC on the inferred actions (warm start, 80/20 by trajectory, early stopping); evaluate
         play the current policy for alpha * bco_pre_steps steps, training I on its transitions
 
@@ -28,6 +28,9 @@ Settings, and why:
   ``num_envs`` x ``num_steps``; every step, random or not, counts in the budget ``total_steps``.
   alpha = 0 is BCO(0): one round, the rest of the budget unused.
 - A move into a wall leaves s' = s and its action unidentifiable; the expert never makes one.
+- Continuous actions (MAZE2D, FETCH): I predicts the action itself (MLP 64-64 on (s, s')), trained
+  by squared error to the action as executed (clipped to [-1, 1]); the first round explores
+  uniformly in [-1, 1]^d, and BC then fits the Gaussian policy to the inferred actions.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import math
 import os
 from typing import Callable
 
+import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -55,29 +59,46 @@ from goalprox_tutorial.training import TrainConfig, TrainResult, collect_rollout
 
 
 class UniformPolicy:
-    """Uniformly random actions (BCO's first round); ``act`` as ``ppo.ActorCritic.act``."""
+    """Uniformly random actions over ``action_space`` (BCO's first round); ``act`` as
+    ``ppo.ActorCritic.act``: discrete (B,) int64, continuous (B, action_dim) in the box."""
 
-    def __init__(self, num_actions: int) -> None:
-        self.num_actions = num_actions
+    def __init__(self, action_space: gym.Space) -> None:
+        self.action_space = action_space
 
     def act(self, states: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
-        actions = torch.randint(self.num_actions, (len(states),))
-        return actions, torch.full((len(states),), -math.log(self.num_actions))
+        space, count = self.action_space, len(states)
+        if isinstance(space, gym.spaces.Discrete):
+            return torch.randint(int(space.n), (count,)), torch.full((count,), -math.log(space.n))
+        low, high = torch.as_tensor(space.low), torch.as_tensor(space.high)
+        actions = low + (high - low) * torch.rand(count, *space.shape)
+        return actions, torch.full((count,), -float(torch.log(high - low).sum()))
 
 
 class InverseDynamics(nn.Module):
-    """I(a | s, s'): action logits (B, A) for states and next states (B, *state)."""
+    """I(a | s, s') for states and next states (B, *state): action logits (B, A) for a discrete
+    ``action_space``, the predicted action (B, action_dim) for a continuous one."""
 
-    def __init__(self, state_shape: tuple[int, ...], num_actions: int, encoder: str = "spatial") -> None:
+    def __init__(self, state_shape: tuple[int, ...], action_space: gym.Space, encoder: str = "spatial") -> None:
         super().__init__()
-        self.network = ActionNetwork((*state_shape[:-1], 2 * state_shape[-1]), num_actions, encoder)
+        self.discrete = isinstance(action_space, gym.spaces.Discrete)
+        outputs = int(action_space.n) if self.discrete else int(action_space.shape[0])
+        self.network = ActionNetwork((*state_shape[:-1], 2 * state_shape[-1]), outputs, encoder)
+        if not self.discrete:
+            self.register_buffer("low", torch.as_tensor(action_space.low))
+            self.register_buffer("high", torch.as_tensor(action_space.high))
 
     def forward(self, states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
         return self.network(stack_pairs(states, next_states))
 
+    def executed(self, actions: torch.Tensor) -> torch.Tensor:
+        """The actions as the environment applied them: continuous ones clipped to the box."""
+        return actions if self.discrete else torch.clamp(actions, self.low, self.high)
+
     def infer(self, states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
-        """The most likely action of each transition, (B,)."""
-        return in_chunks(lambda pairs: self.network(pairs).argmax(-1), stack_pairs(states, next_states))
+        """The most likely action of each transition: (B,) discrete, (B, action_dim) continuous."""
+        predict = (lambda pairs: self.network(pairs).argmax(-1)) if self.discrete else (
+            lambda pairs: self.executed(self.network(pairs)))
+        return in_chunks(predict, stack_pairs(states, next_states))
 
 
 def moved(states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
@@ -88,24 +109,33 @@ def moved(states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
 def inverse_update(
     model: InverseDynamics, optimizer: torch.optim.Optimizer, states: torch.Tensor, actions: torch.Tensor,
     next_states: torch.Tensor, batch_size: int, generator: torch.Generator,
-) -> tuple[float, float]:
-    """One pass of cross-entropy over transitions (K, *state), (K,), (K, *state) in random
-    minibatches. Returns the mean loss and the accuracy on identifiable moves of each minibatch
-    before its step (so on data the model had not seen)."""
+) -> dict[str, float]:
+    """One pass over transitions (K, *state), (K,) or (K, action_dim), (K, *state) in random
+    minibatches: cross-entropy for discrete actions, squared error to the executed (clipped)
+    action for continuous ones. Returns ``loss``, the mean loss, and for discrete actions
+    ``accuracy`` on identifiable moves of each minibatch before its step (data the model had not seen)."""
     order = torch.randperm(len(states), generator=generator)
+    targets = model.executed(actions)
     losses, correct, count = [], 0, 0
     for start in range(0, len(order), batch_size):
         idx = order[start : start + batch_size]
-        logits = model(states[idx], next_states[idx])
-        loss = F.cross_entropy(logits, actions[idx])
+        outputs = model(states[idx], next_states[idx])
+        if model.discrete:
+            loss = F.cross_entropy(outputs, targets[idx])
+        else:
+            loss = F.mse_loss(outputs, targets[idx].float(), reduction="none").sum(-1).mean()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
         losses.append(loss.item())
-        identifiable = moved(states[idx], next_states[idx])
-        correct += int((logits.argmax(-1) == actions[idx])[identifiable].sum())
-        count += int(identifiable.sum())
-    return float(np.mean(losses)), correct / max(count, 1)
+        if model.discrete:
+            identifiable = moved(states[idx], next_states[idx])
+            correct += int((outputs.argmax(-1) == targets[idx])[identifiable].sum())
+            count += int(identifiable.sum())
+    logs = {"loss": float(np.mean(losses))}
+    if model.discrete:
+        logs["accuracy"] = correct / max(count, 1)
+    return logs
 
 
 def train_bco(
@@ -125,28 +155,26 @@ def train_bco(
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     model = policy_network(config)
-    inverse = InverseDynamics(spec.state_shape, spec.num_actions, config.proximity_encoder)
+    inverse = InverseDynamics(spec.state_shape, spec.action_space, config.proximity_encoder)
     optimizer = torch.optim.Adam(inverse.parameters(), lr=config.bco_inverse_lr)
 
     steps_per_rollout = config.num_envs * config.num_steps
     budget = config.total_steps // steps_per_rollout  # in rollouts
     round_rollouts, done = math.ceil(config.bco_pre_steps / steps_per_rollout), 0
-    explorer: Policy = UniformPolicy(spec.num_actions)
+    explorer: Policy = UniformPolicy(spec.action_space)
     run.evaluate(model, 0, {})
     bar = tqdm(total=budget * steps_per_rollout, desc=f"bco {config.task}", unit="step", unit_scale=True,
                disable=not progress)
     while round_rollouts > 0 and done < budget:
         round_rollouts = min(round_rollouts, budget - done)  # the last round may be cut short
-        losses, accuracies, successes, episodes = [], [], 0, 0
+        inverse_logs, successes, episodes = [], 0, 0
         with run.autocast:
             for _ in range(round_rollouts):  # play, and train I on each rollout as it arrives
                 rollout, obs = collect_rollout(env, explorer, obs, config.num_steps)
-                loss, accuracy = inverse_update(
-                    inverse, optimizer, rollout.states.flatten(0, 1), rollout.actions.flatten(),
+                inverse_logs.append(inverse_update(
+                    inverse, optimizer, rollout.states.flatten(0, 1), rollout.actions.flatten(0, 1),
                     rollout.next_states().flatten(0, 1), config.bco_inverse_batch_size, run.generator,
-                )
-                losses.append(loss)
-                accuracies.append(accuracy)
+                ))
                 successes, episodes = successes + int(rollout.terminated.sum()), episodes + int(rollout.dones.sum())
                 bar.update(steps_per_rollout)
             done += round_rollouts
@@ -154,7 +182,7 @@ def train_bco(
             logs = clone(model, expert.states, inferred, expert.trajectory, split, config, run.generator)
         logs = {
             "train/success_rate": successes / max(episodes, 1), "train/episodes": episodes,
-            "bco/inverse_loss": float(np.mean(losses)), "bco/inverse_accuracy": float(np.mean(accuracies)),
+            **{f"bco/inverse_{key}": float(np.mean([entry[key] for entry in inverse_logs])) for key in inverse_logs[0]},
             **logs,
         }
         if run.evaluate(model, done * steps_per_rollout, logs):
