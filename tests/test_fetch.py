@@ -172,3 +172,19 @@ def test_cli_regenerates_the_committed_push_set_byte_for_byte(tmp_path):
                           cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
+
+
+@pytest.mark.parametrize("task, method", [("fetch_push", "goalprox"), ("fetch_pick", "bco")])
+def test_cli_trains_fetch(tmp_path, task, method):
+    out = tmp_path / method
+    done = subprocess.run(
+        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", task, "--method", method,
+         "--noise", "1.75", "--seed", "0", "--total-steps", "4096", "--eval-episodes", "8",
+         "--torch-threads", "1", "--ppo-epochs", "1", "--out", str(out), "--quiet"],
+        cwd=REPO_ROOT, capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    config = json.loads((out / "config.json").read_text())
+    assert (config["task"], config["noise"], config["uncertainty_coef"]) == (task, 1.75, 0.001)
+    final = json.loads((out / "final.json").read_text())
+    assert 0.0 <= final["goal_completion"] <= 1.0 and final["task"] == task
