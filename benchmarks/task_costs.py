@@ -12,7 +12,8 @@ For every task:
   ``FetchPickAndPlace-v4``) stepped one at a time, which is what a Python loop over copies costs.
 - minutes per 1M training steps: ``--updates`` policy updates of ``training.train`` with the
   task's Table 2-3 settings (after the first, which warms up), without evaluation, extrapolated
-  to 1M environment steps. Evaluation adds its own cost (200 + 200 episodes every 10 updates).
+  to 1M environment steps. Evaluation adds its own cost (200 + 200 episodes every 10 updates,
+  every 20 on FETCH).
 
 Numbers depend on the machine and its load: quote the printed machine line with them.
 """

@@ -60,14 +60,16 @@ METHODS = (*PPO_METHODS, "bc", "bco", "sqil")  # the last three have their own t
 # minibatches, entropy 0.001, state normalisation on. Proximity: batch 128, 4,096 expert and
 # agent states per online update (authors' code), lambda 0.001 on FETCH; discriminators: batch
 # 128. The default setting is the paper's main one (Figure 5): MAZE2D 50%, FETCH noise 1.75.
+# FETCH evaluates every 20 updates (81,920 steps) instead of 10: it is physics-bound here, and one
+# evaluation (200 + 200 episodes of up to 60 steps) costs ~20 s, a third of a run at interval 10.
 _CONTINUOUS = {
     "normalize_obs": True, "proximity_batch_size": 128, "online_samples": 4096, "discriminator_batch_size": 128,
     "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
 }
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "maze2d": {**_CONTINUOUS, "max_steps": 400, "coverage": 0.5},
-    "fetch_push": {**_CONTINUOUS, "max_steps": 60, "noise": 1.75, "uncertainty_coef": 0.001},
-    "fetch_pick": {**_CONTINUOUS, "max_steps": 50, "noise": 1.75, "uncertainty_coef": 0.001},
+    "fetch_push": {**_CONTINUOUS, "max_steps": 60, "noise": 1.75, "uncertainty_coef": 0.001, "eval_interval": 20},
+    "fetch_pick": {**_CONTINUOUS, "max_steps": 50, "noise": 1.75, "uncertainty_coef": 0.001, "eval_interval": 20},
 }
 
 

@@ -185,6 +185,7 @@ def test_cli_trains_fetch(tmp_path, task, method):
     )
     assert done.returncode == 0, done.stderr
     config = json.loads((out / "config.json").read_text())
-    assert (config["task"], config["noise"], config["uncertainty_coef"]) == (task, 1.75, 0.001)
+    settings = (config["task"], config["noise"], config["uncertainty_coef"], config["eval_interval"])
+    assert settings == (task, 1.75, 0.001, 20)
     final = json.loads((out / "final.json").read_text())
     assert 0.0 <= final["goal_completion"] <= 1.0 and final["task"] == task
