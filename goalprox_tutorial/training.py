@@ -62,14 +62,21 @@ METHODS = (*PPO_METHODS, "bc", "bco", "sqil")  # the last three have their own t
 # 128. The default setting is the paper's main one (Figure 5): MAZE2D 50%, FETCH noise 1.75.
 # FETCH evaluates every 20 updates (81,920 steps) instead of 10: it is physics-bound here, and one
 # evaluation (200 + 200 episodes of up to 60 steps) costs ~20 s, a third of a run at interval 10.
+# FETCH's PPO learning rate is the authors' code's 1e-3 (as NAVIGATION's), not Table 2's 3e-4:
+# measured on FETCH PUSH 1.75x, seed 0, goalprox with 3e-4 reached 0.06 at 164k steps and then
+# collapsed to 0.000 at 1M; with 1e-3 it reached 0.88 at 328k (data/diagnostics/fetch_push/).
 _CONTINUOUS = {
     "normalize_obs": True, "proximity_batch_size": 128, "online_samples": 4096, "discriminator_batch_size": 128,
     "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
 }
+_FETCH = {
+    **_CONTINUOUS, "noise": 1.75, "uncertainty_coef": 0.001, "eval_interval": 20,
+    "ppo": {**_CONTINUOUS["ppo"], "learning_rate": 1e-3},
+}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "maze2d": {**_CONTINUOUS, "max_steps": 400, "coverage": 0.5},
-    "fetch_push": {**_CONTINUOUS, "max_steps": 60, "noise": 1.75, "uncertainty_coef": 0.001, "eval_interval": 20},
-    "fetch_pick": {**_CONTINUOUS, "max_steps": 50, "noise": 1.75, "uncertainty_coef": 0.001, "eval_interval": 20},
+    "fetch_push": {**_FETCH, "max_steps": 60},
+    "fetch_pick": {**_FETCH, "max_steps": 50},
 }
 
 
