@@ -96,8 +96,10 @@ class InverseDynamics(nn.Module):
 
     def infer(self, states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
         """The most likely action of each transition: (B,) discrete, (B, action_dim) continuous."""
-        predict = (lambda pairs: self.network(pairs).argmax(-1)) if self.discrete else (
-            lambda pairs: self.executed(self.network(pairs)))
+        def predict(pairs: torch.Tensor) -> torch.Tensor:
+            outputs = self.network(pairs)
+            return outputs.argmax(-1) if self.discrete else self.executed(outputs)
+
         return in_chunks(predict, stack_pairs(states, next_states))
 
 
