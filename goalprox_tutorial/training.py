@@ -74,9 +74,9 @@ _FETCH = {
     "ppo": {**_CONTINUOUS["ppo"], "learning_rate": 1e-3},
 }
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
-    "maze2d": {**_CONTINUOUS, "max_steps": 400, "coverage": 0.5},
-    "fetch_push": {**_FETCH, "max_steps": 60},
-    "fetch_pick": {**_FETCH, "max_steps": 50},
+    "maze2d": {**_CONTINUOUS, "coverage": 0.5},
+    "fetch_push": _FETCH,
+    "fetch_pick": _FETCH,
 }
 
 
@@ -154,10 +154,10 @@ class TrainConfig:
 
     @classmethod
     def for_task(cls, task: str, ppo: dict[str, Any] | None = None, **overrides: Any) -> TrainConfig:
-        """Tables 2-3 for ``task`` (``TASK_DEFAULTS`` over the NAVIGATION defaults), then
-        ``overrides``; ``ppo`` overrides single PPO fields."""
-        get_task(task)
-        settings = {**TASK_DEFAULTS.get(task, {}), **overrides}
+        """Tables 2-3 for ``task`` (its episode length, ``TASK_DEFAULTS`` over the NAVIGATION
+        defaults), then ``overrides``; ``ppo`` overrides single PPO fields."""
+        spec = get_task(task)
+        settings = {"max_steps": spec.default_max_steps, **TASK_DEFAULTS.get(task, {}), **overrides}
         ppo_settings = {**settings.pop("ppo", {}), **(ppo or {})}
         return cls(task=task, ppo=PPOConfig(**ppo_settings), **settings)
 

@@ -4,6 +4,7 @@ batch == singles, seeding, the expert, the committed demonstrations and the CLI.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import warnings
@@ -55,6 +56,11 @@ def test_the_model_is_gymnasium_robotics_point_maze():
     model = mz.maze_model()
     assert model.nq == 2 and model.nv == 2 and model.nu == 2
     assert model.opt.timestep == pytest.approx(0.01)
+
+
+def test_building_the_model_leaves_no_file_behind():
+    env = mz._point_maze.__wrapped__()
+    assert not os.path.exists(env.tmp_xml_file_path)
 
 
 # --- coverage ---------------------------------------------------------------------------------

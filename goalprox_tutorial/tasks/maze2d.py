@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -134,7 +135,11 @@ def _point_maze(render_mode: str | None = None) -> Any:
     """gymnasium-robotics' PointMazeEnv on the medium maze: its MuJoCo model and renderer."""
     from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
 
-    return PointMazeEnv(maze_map=MAZE_MAP.tolist(), render_mode=render_mode, continuing_task=False)
+    env = PointMazeEnv(maze_map=MAZE_MAP.tolist(), render_mode=render_mode, continuing_task=False)
+    # gymnasium-robotics writes the maze's XML to a file in the temp directory and leaves it there;
+    # the model is loaded, so the file is not needed any more.
+    os.remove(env.tmp_xml_file_path)
+    return env
 
 
 def maze_model() -> mujoco.MjModel:
