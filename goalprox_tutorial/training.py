@@ -114,6 +114,9 @@ class TrainConfig:
     pretrain_epochs: int = 5
     online_samples: int = 128  # expert and agent states per online update (authors' code)
     agent_buffer_size: int = 4096
+    # authors' code: agent states after an episode's first success stay out of the buffer (matters
+    # on MAZE2D only: its episodes go on at the goal; the other tasks end there)
+    cut_agent_at_goal: bool = True
     delta: float = 0.95
     label_kind: str = "exp"  # "exp" or "linear"
     uncertainty_coef: float = 0.01  # lambda; 0.001 for FETCH
@@ -221,7 +224,8 @@ class Rollout:
     states (T, N, *state) are the states the policy acted in. The true next state of step t is
     ``states[t + 1]``, except where the episode ended (``dones[t]``): there it is the final
     observation, ``final_states[k]`` for ``final_index[k] = (t, n)``; after the last step it is
-    ``last_states`` (N, *state).
+    ``last_states`` (N, *state). ``after_goal`` marks the states whose episode had already been
+    at its goal (only on MAZE2D, where episodes go on after the goal is reached).
     """
 
     states: torch.Tensor
@@ -232,6 +236,7 @@ class Rollout:
     final_states: torch.Tensor  # (D, *state)
     final_index: torch.Tensor  # (D, 2) long
     last_states: torch.Tensor  # (N, *state)
+    after_goal: torch.Tensor  # (T, N) bool: the episode had been at its goal before s_t
 
     @property
     def dones(self) -> torch.Tensor:
@@ -255,10 +260,11 @@ def collect_rollout(env: Any, model: ActorCritic, obs: np.ndarray, num_steps: in
 
     Returns the rollout and the observation to continue from.
     """
-    states, actions, log_probs, terminated, truncated = [], [], [], [], []
+    states, actions, log_probs, terminated, truncated, after_goal = [], [], [], [], [], []
     finals, final_index = [], []
     for t in range(num_steps):
         obs_tensor = torch.as_tensor(obs)
+        after_goal.append(torch.as_tensor(env.reached_goal.copy()))
         action, log_prob = model.act(obs_tensor)
         obs, _, term, trunc, info = env.step(action.numpy())
         states.append(obs_tensor)
@@ -280,6 +286,7 @@ def collect_rollout(env: Any, model: ActorCritic, obs: np.ndarray, num_steps: in
         final_states=torch.cat(finals) if finals else torch.zeros((0, *state_shape), dtype=torch.as_tensor(obs).dtype),
         final_index=torch.cat(final_index) if final_index else torch.zeros((0, 2), dtype=torch.long),
         last_states=torch.as_tensor(obs),
+        after_goal=torch.stack(after_goal),
     )
     return rollout, obs
 
@@ -358,7 +365,9 @@ class GoalProximityReward(RewardSource):
 
     Agent states enter a FIFO buffer (``agent_buffer_size``); every agent state is labelled 0.
     Only states the agent acted in are added (not the final goal state of a successful episode,
-    which the expert labels say is proximity 1).
+    which the expert labels say is proximity 1), and, as in the authors' code, agent trajectories
+    are cut at their first success: on MAZE2D, whose episodes go on at the goal, the states after
+    the ball first reached it stay out of the buffer (``cut_agent_at_goal``).
     """
 
     def __init__(self, demos: Demonstrations, config: TrainConfig, generator: torch.Generator) -> None:
@@ -403,7 +412,8 @@ class GoalProximityReward(RewardSource):
 
     def update(self, rollout: Rollout) -> dict[str, float]:
         """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches."""
-        self.agent_buffer.add(rollout.states.flatten(0, 1))
+        cut = rollout.after_goal if self.config.cut_agent_at_goal else torch.zeros_like(rollout.after_goal)
+        self.agent_buffer.add(rollout.states[~cut])  # (K, *state), time-major
         count, batch = self.config.online_samples, self.config.proximity_batch_size
         expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
         agent_states = self.agent_buffer.sample(count, self.generator)

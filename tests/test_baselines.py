@@ -64,7 +64,7 @@ def test_next_states_are_the_true_next_states_of_the_same_env(navigation_demos_2
         terminated=torch.tensor([[False, False], [False, True], [False, False]]),
         truncated=torch.zeros(3, 2, dtype=torch.bool),
         final_states=torch.tensor([[99.0]]), final_index=torch.tensor([[1, 1]]),
-        last_states=torch.tensor([[3.0], [13.0]]),
+        last_states=torch.tensor([[3.0], [13.0]]), after_goal=torch.zeros(3, 2, dtype=torch.bool),
     )
     np.testing.assert_array_equal(rollout.next_states()[..., 0], [[1.0, 11.0], [2.0, 99.0], [3.0, 13.0]])
     np.testing.assert_array_equal(rollout.next_states()[..., 0], evaluate_states(lambda s: s[:, 0], rollout)[1])
@@ -100,7 +100,7 @@ def points_rollout(points: torch.Tensor) -> Rollout:
         states=points[:-1], actions=torch.zeros(steps, envs, dtype=torch.long), log_probs=torch.zeros(steps, envs),
         terminated=torch.zeros(steps, envs, dtype=torch.bool), truncated=torch.zeros(steps, envs, dtype=torch.bool),
         final_states=torch.zeros(0, points.shape[-1]), final_index=torch.zeros(0, 2, dtype=torch.long),
-        last_states=points[-1],
+        last_states=points[-1], after_goal=torch.zeros(steps, envs, dtype=torch.bool),
     )
 
 

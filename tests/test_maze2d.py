@@ -23,7 +23,7 @@ from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
 from goalprox_tutorial.experts import MAZE_NEXT_CELLS, maze_expert_actions
 from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.tasks import maze2d as mz
-from goalprox_tutorial.training import collect_rollout
+from goalprox_tutorial.training import GoalProximityReward, TrainConfig, collect_rollout
 
 # D4RL maze2d-medium, written out here on purpose (1 = wall)
 MEDIUM = [
@@ -121,6 +121,7 @@ def test_no_early_end_and_success_only_at_the_last_step():
     final = info["final_obs"][0]
     assert np.linalg.norm(final[:2] - final[4:6]) <= mz.SUCCESS_DISTANCE
     assert env.elapsed_steps[0] == 0 and not np.allclose(env.qpos[0], final[:2])
+    assert not env.reached_goal[0]  # the new episode has not been at its goal
 
 
 def test_leaving_the_goal_before_the_end_is_no_success():
@@ -131,7 +132,23 @@ def test_leaving_the_goal_before_the_end_is_no_success():
             env.qpos[:] = mz.cell_centres(mz.FREE_CELLS[mz.free_cell_index(mz.position_cells(env.goal[0])) - 3])
         _, _, _, truncated, info = env.step(np.zeros((1, 2)))
         assert info["at_goal"][0] == (t < 10) and not info["success"][0]
+        assert env.reached_goal[0] != truncated[0]  # once at the goal, until the episode ends (autoreset)
     assert truncated[0]
+
+
+def test_agent_states_after_the_first_visit_of_the_goal_stay_out_of_the_proximity_buffer():
+    env = make_env("maze2d", num_envs=4, coverage=1.0, seed=0)
+    env.qpos[1] = env.goal[1]  # copy 1 starts on its goal: all its states come after the goal
+    policy = UniformPolicy(gym.spaces.Box(-1.0, 1.0, shape=mz.ACTION_SHAPE))
+    rollout, _ = collect_rollout(env, policy, env.observe(), 16)
+    assert not rollout.after_goal[0].any()  # s_0 of copy 1 was put there, not reached
+    assert rollout.after_goal[1:, 1].all()
+    demos = load_demos(DEMOS_ROOT / "maze2d_cov0.5", task="maze2d")
+    for cut, added in ((True, 64 - int(rollout.after_goal.sum())), (False, 64)):
+        config = TrainConfig.for_task("maze2d", cut_agent_at_goal=cut)
+        source = GoalProximityReward(demos, config, torch.Generator().manual_seed(0))
+        source.update(rollout)
+        assert source.agent_buffer.size == added
 
 
 def test_demo_episodes_end_at_the_goal():
@@ -279,8 +296,6 @@ def test_cli_regenerates_the_committed_half_set_byte_for_byte(tmp_path):
 
 
 def test_maze_settings_are_tables_2_and_3():
-    from goalprox_tutorial.training import TrainConfig
-
     config = TrainConfig.for_task("maze2d")
     assert (config.max_steps, config.normalize_obs, config.proximity_batch_size, config.online_samples) == (
         400, True, 128, 4096)

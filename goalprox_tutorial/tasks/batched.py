@@ -15,6 +15,11 @@ next episode; truncation after ``max_steps``; and ``SAME_STEP`` autoreset -- a c
 ended is reset in the same ``step`` call, ``obs`` holds its new first observation and the true
 last one is in ``info["final_obs"]`` (valid where ``info["_final_obs"]``). With
 ``autoreset_mode=AutoresetMode.DISABLED`` nothing is reset until ``reset()`` is called.
+
+``reached_goal`` (num_envs,) bool tells, for the current observation of each copy, whether its
+episode has already been at the goal (``info["at_goal"]`` of a task whose episodes go on there, as
+MAZE2D's; else ``terminated``, so on NAVIGATION and FETCH it is True only after an episode ended
+without autoreset). Training uses it to cut agent trajectories at their first success.
 """
 
 from __future__ import annotations
@@ -95,6 +100,7 @@ class BatchedTaskEnv(VectorEnv):
         self._needs_reset = False
         self._allocate()
         self.elapsed_steps = np.zeros(self.num_envs, dtype=np.int64)
+        self.reached_goal = np.zeros(self.num_envs, dtype=bool)
         self._start_episodes(np.ones(self.num_envs, dtype=bool))
         return self.observe(), {}
 
@@ -105,6 +111,7 @@ class BatchedTaskEnv(VectorEnv):
         actions = self._checked(actions)
         self.elapsed_steps += 1
         reward, terminated, info = self._advance(actions)
+        self.reached_goal |= info.get("at_goal", terminated)
         truncated = ~terminated & (self.elapsed_steps >= self.max_steps)
         obs = self.observe()
         done = terminated | truncated
@@ -114,6 +121,7 @@ class BatchedTaskEnv(VectorEnv):
             self._episodes[done] += np.uint64(1)
             self._start_episodes(done)
             self.elapsed_steps[done] = 0
+            self.reached_goal[done] = False
             obs[done] = self._observe_copies(done)
         return obs, reward, terminated, truncated, info
 
