@@ -115,7 +115,8 @@ class TrainConfig:
     online_samples: int = 128  # expert and agent states per online update (authors' code)
     agent_buffer_size: int = 4096
     # authors' code: agent states after an episode's first success stay out of the buffer (matters
-    # on MAZE2D only: its episodes go on at the goal; the other tasks end there)
+    # on MAZE2D only: its episodes go on at the goal; the other tasks end there). The
+    # discriminators of the baselines get the same agent data.
     cut_agent_at_goal: bool = True
     delta: float = 0.95
     label_kind: str = "exp"  # "exp" or "linear"
@@ -346,6 +347,8 @@ class StateBuffer:
     def add(self, states: torch.Tensor) -> None:
         """Append states (B, *state), overwriting the oldest once full."""
         states = states[-self.capacity :]
+        if not len(states):
+            return
         if self.states is None:
             self.states = torch.zeros((self.capacity, *states.shape[1:]), dtype=states.dtype)
         slots = (self._next + torch.arange(len(states))) % self.capacity

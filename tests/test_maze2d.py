@@ -3,6 +3,7 @@ batch == singles, seeding, the expert, the committed demonstrations and the CLI.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -19,6 +20,7 @@ from helpers import DEMOS_ROOT, REPO_ROOT
 
 from goalprox_tutorial import load_demos, make_env, make_single_env
 from goalprox_tutorial.baselines.bco import InverseDynamics, UniformPolicy, inverse_update
+from goalprox_tutorial.baselines.discriminators import DiscriminatorReward
 from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
 from goalprox_tutorial.experts import MAZE_NEXT_CELLS, maze_expert_actions
 from goalprox_tutorial.tasks import get_task
@@ -136,7 +138,7 @@ def test_leaving_the_goal_before_the_end_is_no_success():
     assert truncated[0]
 
 
-def test_agent_states_after_the_first_visit_of_the_goal_stay_out_of_the_proximity_buffer():
+def test_agent_states_after_the_first_visit_of_the_goal_stay_out_of_the_reward_learners_data():
     env = make_env("maze2d", num_envs=4, coverage=1.0, seed=0)
     env.qpos[1] = env.goal[1]  # copy 1 starts on its goal: all its states come after the goal
     policy = UniformPolicy(gym.spaces.Box(-1.0, 1.0, shape=mz.ACTION_SHAPE))
@@ -149,6 +151,12 @@ def test_agent_states_after_the_first_visit_of_the_goal_stay_out_of_the_proximit
         source = GoalProximityReward(demos, config, torch.Generator().manual_seed(0))
         source.update(rollout)
         assert source.agent_buffer.size == added
+    # the discriminators of the baselines get the same agent data: nothing after the goal
+    all_after_goal = dataclasses.replace(rollout, after_goal=torch.ones_like(rollout.after_goal))
+    for cut in (True, False):
+        config = TrainConfig.for_task("maze2d", method="gaifo-s", cut_agent_at_goal=cut)
+        logs = DiscriminatorReward(demos, config, torch.Generator().manual_seed(0)).update(all_after_goal)
+        assert ("discriminator/loss" in logs) != cut
 
 
 def test_demo_episodes_end_at_the_goal():

@@ -31,7 +31,8 @@ Settings, and why:
 - Spectral normalisation (Miyato et al. 2018) of every layer with ``spectral_norm=True`` (the
   paper's Figure 10); off by default, as in its main results.
 - PPO, reward normalisation, budget and evaluation are goal proximity's (``TrainConfig``), so
-  only the reward differs.
+  only the reward differs. So is the agent data: with ``cut_agent_at_goal`` (MAZE2D, whose
+  episodes go on at the goal) D trains on agent transitions only up to the episode's first success.
 """
 
 from __future__ import annotations
@@ -141,6 +142,10 @@ class DiscriminatorReward(RewardSource):
     def update(self, rollout: Rollout) -> dict[str, float]:
         """One pass over the rollout's transitions, each minibatch with as many expert ones."""
         agent = self.agent_inputs(rollout)
+        if self.config.cut_agent_at_goal:
+            agent = agent[~rollout.after_goal.flatten()]
+        if not len(agent):  # every copy spent the whole rollout after its goal
+            return {}
         batch = self.config.discriminator_batch_size
         order = torch.randperm(len(agent), generator=self.generator)
         losses, expert_correct, agent_correct = [], [], []
