@@ -257,7 +257,8 @@ class Rollout:
 
 @torch.no_grad()
 def collect_rollout(env: Any, model: ActorCritic, obs: np.ndarray, num_steps: int) -> tuple[Rollout, np.ndarray]:
-    """Play ``num_steps`` steps of the stochastic policy in every copy of ``env`` from ``obs``.
+    """Play ``num_steps`` steps of the stochastic policy in every copy of ``env`` (a batched task
+    env: ``Rollout.after_goal`` comes from its ``reached_goal``) from ``obs``.
 
     Returns the rollout and the observation to continue from.
     """
