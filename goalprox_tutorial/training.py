@@ -243,6 +243,11 @@ class Rollout:
     def dones(self) -> torch.Tensor:
         return self.terminated | self.truncated
 
+    def for_reward_learning(self, cut_at_goal: bool) -> torch.Tensor:
+        """(T, N) bool: the transitions a learned reward trains on as agent data -- all of them,
+        or with ``cut_at_goal`` only those before the episode's first success (authors' code)."""
+        return ~self.after_goal if cut_at_goal else torch.ones_like(self.after_goal)
+
     def next_states(self) -> torch.Tensor:
         """The true s_{t+1} of every transition, (T, N, *state): never a reset observation, never
         another environment's state."""
@@ -416,8 +421,8 @@ class GoalProximityReward(RewardSource):
 
     def update(self, rollout: Rollout) -> dict[str, float]:
         """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches."""
-        cut = rollout.after_goal if self.config.cut_agent_at_goal else torch.zeros_like(rollout.after_goal)
-        self.agent_buffer.add(rollout.states[~cut])  # (K, *state), time-major
+        kept = rollout.for_reward_learning(self.config.cut_agent_at_goal)
+        self.agent_buffer.add(rollout.states[kept])  # (K, *state), time-major
         count, batch = self.config.online_samples, self.config.proximity_batch_size
         expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
         agent_states = self.agent_buffer.sample(count, self.generator)

@@ -141,9 +141,7 @@ class DiscriminatorReward(RewardSource):
 
     def update(self, rollout: Rollout) -> dict[str, float]:
         """One pass over the rollout's transitions, each minibatch with as many expert ones."""
-        agent = self.agent_inputs(rollout)
-        if self.config.cut_agent_at_goal:
-            agent = agent[~rollout.after_goal.flatten()]
+        agent = self.agent_inputs(rollout)[rollout.for_reward_learning(self.config.cut_agent_at_goal).flatten()]
         if not len(agent):  # every copy spent the whole rollout after its goal
             return {}
         batch = self.config.discriminator_batch_size
