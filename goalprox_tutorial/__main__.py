@@ -31,11 +31,11 @@ from goalprox_tutorial.demos import collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT
 from goalprox_tutorial.ppo import PPOConfig
 from goalprox_tutorial.tasks import TASKS
-from goalprox_tutorial.training import METHODS, TrainConfig, train
+from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train
 
 # train flags that a sweep sets for each run itself
 SWEEP_SETS = ("--task", "--method", "--coverage", "--noise", "--seed", "--total-steps", "--torch-threads", "--out",
-              "--quiet", "--demos")
+              "--quiet", "--demos", "--variant")
 
 
 def _command_line(argv: list[str]) -> str:
@@ -83,7 +83,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     ppo = {f.name: values[f"ppo_{f.name}"] for f in dataclasses.fields(PPOConfig) if given(f"ppo_{f.name}")}
     overrides = {f.name: values[f.name] for f in dataclasses.fields(TrainConfig)
                  if f.name not in ("ppo", "task") and given(f.name)}
-    return TrainConfig.for_task(values["task"] or TrainConfig.task, ppo=ppo, **overrides)
+    return TrainConfig.for_task(values["task"] or TrainConfig.task, ppo=ppo, preset=values.get("preset") or "",
+                                **overrides)
 
 
 def _train(args: argparse.Namespace, argv: list[str]) -> None:
@@ -119,7 +120,9 @@ def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
     if (args.noises if knob == "coverage" else args.coverages) is not None:
         raise ValueError(f"{args.task} sweeps over {knob}: use --{knob}s, not {other}")
     values = values or ([1.0, 0.75, 0.5, 0.25] if knob == "coverage" else [1.0, 1.25, 1.75, 2.0])
-    runs = sweep_runs(args.task, args.methods, values, args.seeds, Path(args.out))
+    if args.preset:
+        extra = ["--preset", args.preset, *extra]
+    runs = sweep_runs(args.task, args.methods, values, args.seeds, Path(args.out), variant=args.preset or "")
     for value in values:
         demos = TrainConfig.for_task(args.task, **{knob: value}).demos_path()
         if not (demos / "metadata.json").is_file():
@@ -175,6 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     training = commands.add_parser("train", help="train one method (Algorithm 1 for goalprox and the discriminators)")
     _add_dataclass_flags(training, TrainConfig)
     _add_dataclass_flags(training, PPOConfig, prefix="ppo_")
+    training.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                          help="a named protocol (authors: the authors' code's settings, each also a flag) "
+                          "applied before the other flags; names the variant (results: <method>+<preset>)")
     training.add_argument("--out", required=True, help="directory for metrics.csv, config.json, final.json")
     training.add_argument("--quiet", action="store_true", help="no progress bar")
     training.set_defaults(run=_train)
@@ -189,6 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="NAVIGATION, MAZE2D (default: 1.0,0.75,0.5,0.25)")
     sweep.add_argument("--noises", type=_comma_list(float), default=None, help="FETCH (default: 1.0,1.25,1.75,2.0)")
     sweep.add_argument("--seeds", type=_comma_list(int), default=[0, 1, 2])
+    sweep.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                       help="run every method with this preset, as the variant <method>+<preset>")
     sweep.add_argument("--total-steps", type=int, default=TrainConfig().total_steps)
     sweep.add_argument("--out", default=str(RESULTS_ROOT), help="results root (default: data/results)")
     sweep.add_argument("--processes", type=int, default=None, help="runs at a time (default: one per CPU core)")

@@ -1,5 +1,6 @@
 """The results layout, sweeps that fill it, and reading it back:
-``data/results/<task>/<setting>/<method>/seed<k>/``.
+``data/results/<task>/<setting>/<method>/seed<k>/``; a named variant of a method (a preset or an
+ablation, ``TrainConfig.variant``) lives in ``<method>+<variant>/``.
 
 Each run directory holds what ``training.train`` writes: ``metrics.csv``, ``config.json``,
 ``final.json`` (and an uncommitted ``checkpoint.pt``); a sweep adds the run's ``train.log``.
@@ -130,17 +131,19 @@ class SweepRun:
 
 
 def sweep_runs(
-    task: str, methods: list[str], values: list[float], seeds: list[int], root: Path = RESULTS_ROOT
+    task: str, methods: list[str], values: list[float], seeds: list[int], root: Path = RESULTS_ROOT,
+    variant: str = "",
 ) -> list[SweepRun]:
     """Every (method, setting, seed) of a sweep, seed by seed (so a partial sweep has whole seeds);
-    ``values`` are coverages (NAVIGATION, MAZE2D) or noise factors (FETCH)."""
+    ``values`` are coverages (NAVIGATION, MAZE2D) or noise factors (FETCH). A ``variant`` names
+    the runs' directories ``<method>+<variant>``."""
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise ValueError(f"unknown method(s) {unknown}; expected some of {list(METHODS)}")
     knob = get_task(task).knob
     return [
         SweepRun(task, method, knob, float(value), seed,
-                 run_dir(task, setting_name(knob, value), method, seed, root))
+                 run_dir(task, setting_name(knob, value), f"{method}+{variant}" if variant else method, seed, root))
         for seed in seeds for value in values for method in methods
     ]
 

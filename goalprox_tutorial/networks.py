@@ -24,6 +24,8 @@ import torch
 from torch import nn
 
 ENCODERS = ("spatial", "strided")
+# one activation for every hidden layer, or one per hidden layer
+Activation = type[nn.Module] | tuple[type[nn.Module], ...]
 
 
 def _encoder_layers(kind: str, in_channels: int, members: int) -> list[nn.Module]:
@@ -91,17 +93,21 @@ class EnsembleLinear(nn.Module):
 
 
 class EnsembleMLP(nn.Module):
-    """``members`` MLPs evaluated together: (M, B, in) -> (M, B, out)."""
+    """``members`` MLPs evaluated together: (M, B, in) -> (M, B, out). ``activation``: one class
+    for every hidden layer, or a tuple of one per hidden layer."""
 
     def __init__(
         self, members: int, in_features: int, hidden: tuple[int, ...], out_features: int,
-        activation: type[nn.Module] = nn.Tanh,
+        activation: Activation = nn.Tanh,
     ) -> None:
         super().__init__()
         sizes = (in_features, *hidden)
+        activations = activation if isinstance(activation, tuple) else (activation,) * len(hidden)
+        if len(activations) != len(hidden):
+            raise ValueError(f"{len(activations)} activations for {len(hidden)} hidden layers")
         layers: list[nn.Module] = []
-        for a, b in zip(sizes[:-1], sizes[1:]):
-            layers += [EnsembleLinear(members, a, b), activation()]
+        for a, b, act in zip(sizes[:-1], sizes[1:], activations):
+            layers += [EnsembleLinear(members, a, b), act()]
         layers.append(EnsembleLinear(members, sizes[-1], out_features))
         self.layers = nn.Sequential(*layers)
 
@@ -118,7 +124,7 @@ class EnsembleNetwork(nn.Module):
 
     def __init__(
         self, state_shape: tuple[int, ...], members: int = 1, hidden: tuple[int, ...] = (64,),
-        encoder: str = "spatial", activation: type[nn.Module] = nn.ReLU,
+        encoder: str = "spatial", activation: Activation = nn.ReLU,
     ) -> None:
         super().__init__()
         self.members = members

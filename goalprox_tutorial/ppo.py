@@ -6,9 +6,10 @@ Introduced in ``notebooks/03_online_training.ipynb``. Readable in one sitting:
 - ``RunningMeanStd``: running observation normalisation (off for NAVIGATION, Table 2), kept in
   the policy's state dict and frozen at evaluation;
 - ``compute_gae``: generalised advantage estimation that bootstraps on truncation (time limit)
-  but not on termination (goal reached);
+  but not on termination (goal reached); ``PPOConfig.bootstrap_truncation=False`` gives the
+  authors' code, which bootstrapped on neither;
 - ``ppo_update``: clipped surrogate + (clipped) value loss - entropy bonus, advantage
-  normalisation per minibatch, gradient-norm clipping.
+  normalisation per minibatch (or once per rollout, the authors'), gradient-norm clipping.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from torch.distributions import Categorical, Distribution, Normal
 from goalprox_tutorial.networks import GridEncoder
 
 POLICY_HEADS = ("paper", "code")
+ADVANTAGE_SCOPES = ("minibatch", "rollout")  # PPOConfig.advantage_scope
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,8 @@ class PPOConfig:
     entropy_coef: float = 0.01  # 0.01 (NAVIGATION), 0.001 (others)
     max_grad_norm: float = 0.5
     normalize_advantages: bool = True
+    advantage_scope: str = "minibatch"  # normalise over each "minibatch" or once over the "rollout" (authors)
+    bootstrap_truncation: bool = True  # bootstrap V at time-outs; the authors' code did not
 
 
 class RunningMeanStd(nn.Module):
@@ -258,15 +262,21 @@ def ppo_update(
     gradient as one pass (up to rounding), but small slices stay in the CPU cache, which makes a
     CNN update about twice as fast here. ``microbatch`` changes speed, not the algorithm.
     """
+    if config.advantage_scope not in ADVANTAGE_SCOPES:
+        raise ValueError(f"unknown advantage_scope {config.advantage_scope!r}; expected one of {ADVANTAGE_SCOPES}")
     size = len(batch["advantages"])
     minibatch = size // config.minibatches
+    per_minibatch = config.normalize_advantages and config.advantage_scope == "minibatch"
+    if config.normalize_advantages and config.advantage_scope == "rollout":
+        advantages = batch["advantages"]
+        batch = {**batch, "advantages": (advantages - advantages.mean()) / (advantages.std() + 1e-8)}
     totals = dict.fromkeys(("policy", "value", "entropy", "approx_kl", "clip_fraction"), 0.0)
     for _ in range(config.epochs):
         order = torch.randperm(size, generator=generator)
         for start in range(0, minibatch * config.minibatches, minibatch):
             idx = order[start : start + minibatch]
             advantages = batch["advantages"][idx]
-            if config.normalize_advantages:  # over the whole minibatch, before slicing
+            if per_minibatch:  # over the whole minibatch, before slicing
                 advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
             optimizer.zero_grad(set_to_none=True)
             for s in range(0, minibatch, microbatch):

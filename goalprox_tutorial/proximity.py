@@ -66,8 +66,8 @@ class ProximityEnsemble(nn.Module):
 
     Linear outputs (no sigmoid): the mean is clipped to [0, 1] only inside the reward.
     On grid states the encoder is followed by ``head="paper"``: one hidden layer of 64, ReLU
-    (appendix F.2), or ``head="code"``: two hidden layers of 64, tanh (the authors' code).
-    Vector states use a 3-layer MLP with hidden 64, tanh.
+    (appendix F.2), or ``head="code"``: the authors' code, 64 ReLU then 64 tanh and 64 tanh.
+    Vector states use a 3-layer MLP with hidden 64, tanh (both heads).
     """
 
     def __init__(
@@ -76,11 +76,13 @@ class ProximityEnsemble(nn.Module):
         super().__init__()
         if head not in HEADS:
             raise ValueError(f"unknown proximity head {head!r}; expected one of {HEADS}")
-        paper_grid_head = len(state_shape) == 3 and head == "paper"
-        self.net = EnsembleNetwork(
-            state_shape, members, hidden=(64,) if paper_grid_head else (64, 64), encoder=encoder,
-            activation=nn.ReLU if paper_grid_head else nn.Tanh,
-        )
+        if len(state_shape) != 3:
+            hidden, activation = (64, 64), nn.Tanh
+        elif head == "paper":
+            hidden, activation = (64,), nn.ReLU
+        else:
+            hidden, activation = (64, 64, 64), (nn.ReLU, nn.Tanh, nn.Tanh)
+        self.net = EnsembleNetwork(state_shape, members, hidden=hidden, encoder=encoder, activation=activation)
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
         return self.net(states)
@@ -134,9 +136,10 @@ class EnsembleStats:
     std: torch.Tensor
 
 
-def ensemble_stats(predictions: torch.Tensor) -> EnsembleStats:
-    """fbar and U from member predictions (M, B). U is the (population) std of the raw outputs."""
-    return EnsembleStats(predictions.mean(dim=0), predictions.std(dim=0, unbiased=False))
+def ensemble_stats(predictions: torch.Tensor, unbiased: bool = False) -> EnsembleStats:
+    """fbar and U from member predictions (M, B). U is the std of the raw outputs: the population
+    std, or with ``unbiased`` the sample std (divided by M - 1, as the authors' ``torch.std``)."""
+    return EnsembleStats(predictions.mean(dim=0), predictions.std(dim=0, unbiased=unbiased))
 
 
 def pretrain_offline(

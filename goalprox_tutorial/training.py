@@ -18,6 +18,7 @@ a few-minute version for notebooks and tests.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import csv
 import dataclasses
@@ -51,9 +52,13 @@ from goalprox_tutorial.tasks import get_task, make_env
 from goalprox_tutorial.tasks.navigation import validate_coverage
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+# The authors' logged "goal completion": mean success of the last 100 training episodes (stochastic
+# policy). Logged as ``train_goal_completion`` beside the fixed-seed evaluation's ``goal_completion``.
+TRAIN_WINDOW = 100
 DISCRIMINATOR_METHODS = ("gaifo-s", "gaifo", "gail")  # reward sources in baselines/discriminators.py
 PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, "bfs-oracle")
 METHODS = (*PPO_METHODS, "bc", "bco", "sqil")  # the last three have their own trainers in baselines/
+AGENT_DATA = ("acted", "episodes")  # TrainConfig.agent_data
 
 # Tables 2 and 3 for the tasks other than NAVIGATION, whose settings are TrainConfig's defaults.
 # PPO: Table 2's 3e-4 (NAVIGATION keeps the authors' 1e-3, see PPOConfig), 10 epochs x 32
@@ -80,6 +85,27 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 
+# The authors' public code (``goal_prox/main.py --alg dpf``, defaults of ``rl-toolkit/rlf/args.py``,
+# ``goal_prox/method/prox_func.py``) where it differs from this package's defaults, each piece a
+# field of its own: ``TrainConfig.for_task(task, preset="authors")``, ``train --preset authors``.
+# Runs with a preset are the variant ``<method>+<preset>`` in the results layout. The preset is
+# NAVIGATION's protocol (its 100-step episodes); other tasks refuse it.
+PRESET_TASKS = {"authors": ("navigation",)}
+PRESETS: dict[str, dict[str, Any]] = {
+    "authors": {
+        "max_steps": 100,  # fourrooms.py: max_steps=100 (Table 1: 50); evaluation stays at Table 1's 50
+        "agent_data": "episodes",  # finished agent episodes with their final state s_T, all labelled 0
+        "agent_buffer_size": 10_000,
+        "agent_sample_replacement": False,
+        "proximity_update_first": True,  # module order [ProxFunc, PPO]
+        "proximity_head": "code",
+        "policy_heads": "code",
+        "uncertainty_unbiased": True,
+        "ppo": {"bootstrap_truncation": False, "advantage_scope": "rollout"},
+    },
+}
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Every setting of a training run. Defaults: NAVIGATION, Tables 2 and 3 of the paper."""
@@ -93,9 +119,12 @@ class TrainConfig:
     seed: int = 0
     total_steps: int = 2_000_000  # environment steps
     # PPO's learning rate decays linearly to 0 over this many steps (0 = over total_steps). The
-    # paper's curves come from 5M-step runs, so by 2M steps their learning rate was still 60%.
-    lr_schedule_steps: int = 0
-    max_steps: int = 50  # episode length (Table 1; the authors' code used 100)
+    # paper's runs are 5M steps long (authors' code: --num-env-steps 5e6), so a shorter run here is
+    # the first part of the paper's run: at 2M steps its learning rate is still 60%.
+    lr_schedule_steps: int = 5_000_000
+    variant: str = ""  # a named variant of the method, e.g. "authors": results go to <method>+<variant>
+    max_steps: int = 50  # training episode length (Table 1; the authors' code used 100)
+    eval_max_steps: int = 0  # evaluation episode length; 0 = the task's Table 1 length (like for like)
     # rollouts (Table 2: 4,096 transitions per update)
     num_envs: int = 32
     num_steps: int = 128
@@ -108,12 +137,17 @@ class TrainConfig:
     # goal proximity (Table 3)
     ensemble_size: int = 5
     proximity_encoder: str = "spatial"
-    proximity_head: str = "paper"  # "paper": hidden 64 ReLU (F.2); "code": 64-64 tanh (authors' code)
+    proximity_head: str = "paper"  # "paper": F.2 (grid: 64 ReLU); "code": the authors' (grid: 64 ReLU, 64 tanh, 64 tanh)
     proximity_lr: float = 1e-3
     proximity_batch_size: int = 32
     pretrain_epochs: int = 5
     online_samples: int = 128  # expert and agent states per online update (authors' code)
-    agent_buffer_size: int = 4096
+    agent_buffer_size: int = 4096  # Table 3; the authors' code kept 10,000
+    # Eq. 2's agent data: "acted" = every state the agent acted in, from each rollout; "episodes" =
+    # whole finished episodes including their final state s_T, all labelled 0 (authors' prox_func.py)
+    agent_data: str = "acted"
+    agent_sample_replacement: bool = True  # the authors drew agent states without replacement
+    proximity_update_first: bool = False  # update the reward source before rewarding the rollout (authors)
     # authors' code: agent states after an episode's first success stay out of the buffer (matters
     # on MAZE2D only: its episodes go on at the goal; the other tasks end there). The
     # discriminators of the baselines get the same agent data.
@@ -122,6 +156,7 @@ class TrainConfig:
     label_kind: str = "exp"  # "exp" or "linear"
     uncertainty_coef: float = 0.01  # lambda; 0.001 for FETCH
     clip_proximity: bool = True  # clip the ensemble mean to [0, 1] in the reward (Eq. 5, authors' code)
+    uncertainty_unbiased: bool = False  # U as the unbiased std over members (authors' code: torch.std)
     normalize_rewards: bool = True  # by the running std of the discounted return (F.3)
     # adversarial baselines GAIfO-s, GAIfO, GAIL (Table 3: baselines lr 1e-4, batch 32 on NAVIGATION)
     discriminator_lr: float = 1e-4
@@ -157,21 +192,31 @@ class TrainConfig:
         return cls(**overrides)
 
     @classmethod
-    def for_task(cls, task: str, ppo: dict[str, Any] | None = None, **overrides: Any) -> TrainConfig:
+    def for_task(
+        cls, task: str, ppo: dict[str, Any] | None = None, preset: str = "", **overrides: Any
+    ) -> TrainConfig:
         """Tables 2-3 for ``task`` (its episode length, ``TASK_DEFAULTS`` over the NAVIGATION
-        defaults), then ``overrides``; ``ppo`` overrides single PPO fields."""
+        defaults), then a ``preset`` of ``PRESETS`` (which names the variant), then ``overrides``;
+        ``ppo`` overrides single PPO fields."""
         spec = get_task(task)
-        settings = {"max_steps": spec.default_max_steps, **TASK_DEFAULTS.get(task, {}), **overrides}
-        ppo_settings = {**settings.pop("ppo", {}), **(ppo or {})}
+        if preset and preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; expected one of {sorted(PRESETS)}")
+        if preset and task not in PRESET_TASKS[preset]:
+            raise ValueError(f"preset {preset!r} is defined for {PRESET_TASKS[preset]}, not {task!r}")
+        chosen = PRESETS.get(preset, {})
+        task_settings = TASK_DEFAULTS.get(task, {})
+        settings = {
+            "max_steps": spec.default_max_steps, **task_settings, **chosen, "variant": preset, **overrides,
+        }
+        settings.pop("ppo", None)
+        ppo_settings = {**task_settings.get("ppo", {}), **chosen.get("ppo", {}), **(ppo or {})}
         return cls(task=task, ppo=PPOConfig(**ppo_settings), **settings)
 
     @classmethod
     def fast(cls, **overrides: Any) -> TrainConfig:
-        """A few minutes on 2 CPU cores: the first 300k steps of a 2M-step run (same learning-rate
-        schedule), with smaller evaluations."""
-        settings = {
-            "total_steps": 300_000, "lr_schedule_steps": 2_000_000, "eval_interval": 6, "eval_episodes": 100,
-        } | overrides
+        """A few minutes on 2 CPU cores: the first 300k steps of a full run (the same 5M-step
+        learning-rate schedule), with smaller evaluations."""
+        settings = {"total_steps": 300_000, "eval_interval": 6, "eval_episodes": 100} | overrides
         return cls(**settings)
 
     @property
@@ -184,11 +229,21 @@ class TrainConfig:
         """The run's setting as the results layout names it: ``"cov0.25"`` or ``"noise1.75"``."""
         return f"cov{self.coverage}" if self.knob == "coverage" else f"noise{self.noise}"
 
-    def env_params(self) -> dict[str, Any]:
-        """Parameters of the training and evaluation environments: every start/goal cell (coverage
-        1.0) on NAVIGATION and MAZE2D, the run's noise factor on FETCH."""
+    @property
+    def method_name(self) -> str:
+        """The method as the results layout names it: ``"goalprox"``, or ``"goalprox+authors"``
+        for a variant."""
+        return f"{self.method}+{self.variant}" if self.variant else self.method
+
+    def env_params(self, evaluation: bool = False) -> dict[str, Any]:
+        """Parameters of the training (or ``evaluation``) environments: every start/goal cell
+        (coverage 1.0) on NAVIGATION and MAZE2D, the run's noise factor on FETCH; evaluation
+        episodes last ``eval_max_steps`` (default: the task's Table 1 length)."""
         knob = {"coverage": 1.0} if self.knob == "coverage" else {"noise": self.noise}
-        return {"max_steps": self.max_steps, **knob}
+        max_steps = self.max_steps
+        if evaluation:
+            max_steps = self.eval_max_steps or get_task(self.task).default_max_steps
+        return {"max_steps": max_steps, **knob}
 
     def demos_path(self) -> Path:
         if self.demos:
@@ -205,6 +260,8 @@ class TrainConfig:
             raise ValueError(f"unknown method {self.method!r}; expected one of {list(METHODS)}")
         if self.precision not in ("fp32", "bf16"):
             raise ValueError(f"precision must be 'fp32' or 'bf16', got {self.precision!r}")
+        if self.agent_data not in AGENT_DATA:
+            raise ValueError(f"unknown agent_data {self.agent_data!r}; expected one of {AGENT_DATA}")
         if self.total_steps < self.num_envs * self.num_steps:
             raise ValueError(
                 f"total_steps={self.total_steps} is less than one rollout "
@@ -362,10 +419,42 @@ class StateBuffer:
         self._next = int(slots[-1] + 1) % self.capacity
         self.size = min(self.size + len(states), self.capacity)
 
-    def sample(self, count: int, generator: torch.Generator) -> torch.Tensor:
+    def sample(self, count: int, generator: torch.Generator, replace: bool = True) -> torch.Tensor:
+        """``count`` stored states (count, *state), drawn with or without replacement."""
         if self.states is None:
             raise RuntimeError("the buffer is empty")
+        if not replace:
+            if count > self.size:
+                raise ValueError(f"cannot draw {count} states without replacement from {self.size}")
+            return self.states[torch.randperm(self.size, generator=generator)[:count]]
         return self.states[torch.randint(self.size, (count,), generator=generator)]
+
+
+class FinishedEpisodes:
+    """The authors' agent data for Eq. 2: each environment's states are held until its episode
+    ends, then the whole episode -- s_0 ... s_T, the final state included -- is released."""
+
+    def __init__(self) -> None:
+        self.pending: dict[int, list[torch.Tensor]] = {}  # env -> state chunks of its running episode
+
+    def add(self, rollout: Rollout, kept: torch.Tensor) -> torch.Tensor:
+        """The states (K, *state) of the episodes that ended in ``rollout``, episode by episode;
+        states outside ``kept`` (T, N) are left out (and a final state whose last step is)."""
+        finals = {(int(t), int(n)): k for k, (t, n) in enumerate(rollout.final_index.tolist())}
+        steps, envs = rollout.dones.shape
+        released = []
+        for n in range(envs):  # a loop over envs and episode ends per rollout, not per step
+            start = 0
+            for t in torch.nonzero(rollout.dones[:, n]).flatten().tolist():
+                chunk = rollout.states[start : t + 1, n][kept[start : t + 1, n]]
+                final = rollout.final_states[finals[(t, n)]][None] if kept[t, n] else chunk[:0]
+                released += [*self.pending.pop(n, []), chunk, final]
+                start = t + 1
+            if start < steps:
+                self.pending.setdefault(n, []).append(rollout.states[start:, n][kept[start:, n]])
+        if not released:
+            return rollout.states[:0, 0]
+        return torch.cat(released)
 
 
 class GoalProximityReward(RewardSource):
@@ -392,6 +481,7 @@ class GoalProximityReward(RewardSource):
         )
         self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.proximity_lr)
         self.agent_buffer = StateBuffer(config.agent_buffer_size)
+        self.episodes = FinishedEpisodes() if config.agent_data == "episodes" else None
 
     def pretrain(self) -> dict[str, float]:
         """Eq. 1 for ``pretrain_epochs`` epochs over the expert states."""
@@ -410,7 +500,8 @@ class GoalProximityReward(RewardSource):
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
         """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}."""
         now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N)
-        stats_now, stats_next = ensemble_stats(now), ensemble_stats(following)
+        unbiased = self.config.uncertainty_unbiased
+        stats_now, stats_next = ensemble_stats(now, unbiased), ensemble_stats(following, unbiased)
         rewards = proximity_rewards(
             stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef, self.config.clip_proximity
         )
@@ -420,12 +511,19 @@ class GoalProximityReward(RewardSource):
         }
 
     def update(self, rollout: Rollout) -> dict[str, float]:
-        """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches."""
+        """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches (none
+        while the buffer is empty, or holds fewer than that when drawing without replacement)."""
         kept = rollout.for_reward_learning(self.config.cut_agent_at_goal)
-        self.agent_buffer.add(rollout.states[kept])  # (K, *state), time-major
+        if self.episodes is not None:
+            self.agent_buffer.add(self.episodes.add(rollout, kept))  # whole finished episodes
+        else:
+            self.agent_buffer.add(rollout.states[kept])  # (K, *state), time-major
         count, batch = self.config.online_samples, self.config.proximity_batch_size
+        replace = self.config.agent_sample_replacement
+        if self.agent_buffer.size < (1 if replace else count):
+            return {}
         expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
-        agent_states = self.agent_buffer.sample(count, self.generator)
+        agent_states = self.agent_buffer.sample(count, self.generator, replace)
         losses, expert_means, agent_means = [], [], []
         for start in range(0, count, batch):
             e = expert_idx[start : start + batch]
@@ -531,7 +629,7 @@ class Run:
     def evaluate(self, policy: Policy, env_steps: int, logs: dict[str, float]) -> bool:
         """Goal completion of ``policy``, stochastic and deterministic, on the fixed evaluation
         episodes; logs a row, rewrites ``metrics.csv``, returns True if ``on_evaluation`` asks to stop."""
-        env_params = self.config.env_params()
+        env_params = self.config.env_params(evaluation=True)
         episodes, seed = self.config.eval_episodes, self.config.seed
         with self.autocast:
             stochastic = goal_completion(policy, self.config.task, env_params, episodes, False, seed)
@@ -642,6 +740,7 @@ def train(
 
     steps_per_update = config.num_envs * config.num_steps
     num_updates = config.total_steps // steps_per_update
+    recent_episodes: collections.deque[bool] = collections.deque(maxlen=TRAIN_WINDOW)  # successes
     with run.autocast:
         pretrain_logs = reward_source.pretrain()
     run.evaluate(model, 0, pretrain_logs)
@@ -657,12 +756,15 @@ def train(
             rollout, obs = collect_rollout(env, model, obs, config.num_steps)
             if config.normalize_obs:
                 model.obs_rms.update(rollout.states.flatten(0, 1).float())
+            if config.proximity_update_first:  # the authors' order: update, then reward
+                source_logs = reward_source.update(rollout)
             raw_rewards, reward_logs = reward_source.rewards(rollout)
             rewards = normalizer(raw_rewards, rollout.dones) if normalizer is not None else raw_rewards
             values, next_values = evaluate_states(model.value, rollout)
+            # without bootstrapping at time-outs (authors' code) a truncation ends the return as a goal does
+            no_bootstrap = rollout.terminated if config.ppo.bootstrap_truncation else rollout.dones
             advantages, returns = compute_gae(
-                rewards, values, next_values, rollout.terminated, rollout.dones,
-                config.ppo.gamma, config.ppo.gae_lambda,
+                rewards, values, next_values, no_bootstrap, rollout.dones, config.ppo.gamma, config.ppo.gae_lambda,
             )
             batch = {
                 "states": rollout.states.flatten(0, 1), "actions": rollout.actions.flatten(0, 1),
@@ -670,9 +772,12 @@ def train(
                 "returns": returns.flatten(), "values": values.flatten(),
             }
             ppo_logs = ppo_update(model, optimizer, batch, config.ppo, run.generator)
-            source_logs = reward_source.update(rollout)
+            if not config.proximity_update_first:
+                source_logs = reward_source.update(rollout)
         episodes = int(rollout.dones.sum())
+        recent_episodes.extend(rollout.terminated[rollout.dones].tolist())  # time-major: in the order they ended
         logs = {
+            "train_goal_completion": float(np.mean(recent_episodes)) if recent_episodes else float("nan"),
             "train/success_rate": float(rollout.terminated.sum()) / max(episodes, 1),
             "train/episodes": episodes,
             "reward/raw_mean": raw_rewards.mean().item(),
@@ -701,10 +806,12 @@ def final_summary(result: TrainResult, started: dict[str, Any]) -> dict[str, Any
     return {
         "task": result.config.task,
         "method": result.config.method,
+        "variant": result.config.variant,
         result.config.knob: result.config.coverage if result.config.knob == "coverage" else result.config.noise,
         "seed": result.config.seed,
         "goal_completion": last["goal_completion"],
         "goal_completion_deterministic": last["goal_completion_deterministic"],
+        "train_goal_completion": last.get("train_goal_completion"),  # last 100 training episodes (PPO methods)
         "env_steps": int(last["env_steps"]),
         "wall_time_s": last["wall_time_s"],
         "steps_to_95": steps_to_reach(result.metrics, 0.95),

@@ -1,0 +1,145 @@
+"""The pieces of the authors' protocol (``TrainConfig``'s preset "authors"), each on its own, and
+the training-episode measure: each changes what it says and nothing else."""
+
+import collections
+
+import numpy as np
+import pytest
+import torch
+
+from goalprox_tutorial.ppo import PPOConfig, ppo_update, ActorCritic
+from goalprox_tutorial.proximity import ProximityEnsemble, ensemble_stats
+from goalprox_tutorial.training import (
+    PRESETS, FinishedEpisodes, Rollout, StateBuffer, TrainConfig, train,
+)
+
+TINY = dict(
+    total_steps=3 * 8 * 16, num_envs=8, num_steps=16, eval_interval=1, eval_episodes=8,
+    pretrain_epochs=1, encoder="strided", proximity_encoder="strided", torch_threads=1,
+)
+
+
+def _rollout(dones, states=None):
+    """A rollout of numbered states (T, N, 1): state (t, n) = 100 n + t; final states 1000 + 100 n + t."""
+    dones = torch.as_tensor(dones)
+    steps, envs = dones.shape
+    if states is None:
+        states = (100 * torch.arange(envs)[None, :] + torch.arange(steps)[:, None]).float()[..., None]
+    index = torch.nonzero(dones)
+    finals = (1000 + 100 * index[:, 1] + index[:, 0]).float()[:, None]
+    return Rollout(
+        states=states, actions=torch.zeros(steps, envs), log_probs=torch.zeros(steps, envs),
+        terminated=dones, truncated=torch.zeros_like(dones), final_states=finals, final_index=index,
+        last_states=states[-1], after_goal=torch.zeros_like(dones),
+    )
+
+
+def test_finished_episodes_releases_whole_episodes_with_their_final_state():
+    collector = FinishedEpisodes()
+    first = _rollout([[False, False], [False, True], [False, False]])
+    released = collector.add(first, torch.ones(3, 2, dtype=torch.bool))
+    # env 1 ended at t=1: s_0, s_1 and its final state; env 0 and env 1's new episode are held
+    assert released[:, 0].tolist() == [100.0, 101.0, 1101.0]
+    second = _rollout([[True, False], [False, False], [False, False]], states=first.states + 10)
+    released = collector.add(second, torch.ones(3, 2, dtype=torch.bool))
+    # env 0's episode: its three states from the first rollout, then s at t=0 here, then its final state
+    assert released[:, 0].tolist() == [0.0, 1.0, 2.0, 10.0, 1000.0]
+    assert collector.pending[1][0][:, 0].tolist() == [102.0]  # env 1's running episode still held
+
+
+def test_state_buffer_draws_without_replacement():
+    buffer = StateBuffer(8)
+    buffer.add(torch.arange(6.0)[:, None])
+    drawn = buffer.sample(6, torch.Generator().manual_seed(0), replace=False)
+    assert sorted(drawn[:, 0].tolist()) == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    with pytest.raises(ValueError, match="without replacement"):
+        buffer.sample(7, torch.Generator(), replace=False)
+
+
+def test_unbiased_uncertainty_is_the_sample_std():
+    predictions = torch.tensor([[0.0], [1.0], [2.0], [3.0], [4.0]])
+    assert ensemble_stats(predictions).std.item() == pytest.approx(np.std([0, 1, 2, 3, 4]))
+    assert ensemble_stats(predictions, unbiased=True).std.item() == pytest.approx(np.std([0, 1, 2, 3, 4], ddof=1))
+
+
+def test_authors_proximity_head_has_three_hidden_layers():
+    paper = ProximityEnsemble((19, 19, 4), members=2, head="paper")
+    code = ProximityEnsemble((19, 19, 4), members=2, head="code")
+    kinds = lambda net: [type(m).__name__ for m in net.net.head.layers]  # noqa: E731
+    assert kinds(paper) == ["EnsembleLinear", "ReLU", "EnsembleLinear"]
+    assert kinds(code) == ["EnsembleLinear", "ReLU", "EnsembleLinear", "Tanh", "EnsembleLinear", "Tanh",
+                           "EnsembleLinear"]
+    assert code(torch.zeros(3, 19, 19, 4)).shape == (2, 3)
+
+
+def test_advantages_normalised_over_the_rollout_differ_from_per_minibatch():
+    torch.manual_seed(0)
+    states = torch.randn(64, 6)
+    batch = {"states": states, "actions": torch.zeros(64, 2), "log_probs": torch.zeros(64),
+             "advantages": torch.linspace(-1, 3, 64), "returns": torch.zeros(64), "values": torch.zeros(64)}
+    import gymnasium as gym
+    space = gym.spaces.Box(-1, 1, (2,))
+    results = {}
+    for scope in ("minibatch", "rollout"):
+        torch.manual_seed(1)
+        model = ActorCritic((6,), space)
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+        config = PPOConfig(epochs=1, minibatches=4, advantage_scope=scope)
+        results[scope] = ppo_update(model, optimizer, batch, config, torch.Generator().manual_seed(0))
+    assert results["minibatch"]["losses/value"] == pytest.approx(results["rollout"]["losses/value"])
+    assert results["minibatch"]["losses/policy"] != pytest.approx(results["rollout"]["losses/policy"])
+    with pytest.raises(ValueError, match="advantage_scope"):
+        ppo_update(model, optimizer, batch, PPOConfig(advantage_scope="nope"), torch.Generator())
+
+
+def test_preset_sets_its_pieces_and_names_the_variant():
+    config = TrainConfig.for_task("navigation", preset="authors", seed=3)
+    assert config.method_name == "goalprox+authors" and config.seed == 3
+    assert config.max_steps == 100 and config.env_params(evaluation=True)["max_steps"] == 50
+    assert config.agent_data == "episodes" and not config.agent_sample_replacement
+    assert not config.ppo.bootstrap_truncation and config.ppo.advantage_scope == "rollout"
+    assert config.ppo.learning_rate == TrainConfig().ppo.learning_rate  # untouched pieces stay
+    overridden = TrainConfig.for_task("navigation", preset="authors", max_steps=50)
+    assert overridden.max_steps == 50  # a flag beats the preset
+    assert set(PRESETS["authors"]) - {"ppo"} <= set(TrainConfig.__dataclass_fields__)
+    with pytest.raises(ValueError, match="not 'maze2d'"):
+        TrainConfig.for_task("maze2d", preset="authors")
+    with pytest.raises(ValueError, match="unknown preset"):
+        TrainConfig.for_task("navigation", preset="nope")
+
+
+def test_learning_rate_follows_the_5m_schedule_by_default():
+    assert TrainConfig().lr_schedule_steps == 5_000_000
+    assert TrainConfig.fast().lr_schedule_steps == 5_000_000
+
+
+def test_train_goal_completion_is_the_last_100_training_episodes(monkeypatch):
+    # record every rollout's episodes and recompute the window independently
+    import goalprox_tutorial.training as training
+
+    seen = []
+    original = training.collect_rollout
+
+    def recording(*args, **kwargs):
+        rollout, obs = original(*args, **kwargs)
+        seen.append(rollout.terminated[rollout.dones].tolist())
+        return rollout, obs
+
+    monkeypatch.setattr(training, "collect_rollout", recording)
+    result = train(TrainConfig(**{**TINY, "max_steps": 3, "total_steps": 5 * 8 * 16}), progress=False)
+    window = collections.deque(maxlen=100)
+    for outcomes, row in zip(seen, result.metrics[1:]):
+        window.extend(outcomes)
+        assert row["train_goal_completion"] == pytest.approx(np.mean(window))
+    assert sum(map(len, seen)) > 100  # the window did roll
+
+
+@pytest.mark.parametrize("piece", [
+    {"agent_data": "episodes"}, {"agent_sample_replacement": False}, {"proximity_update_first": True},
+    {"uncertainty_unbiased": True}, {"proximity_head": "code"},
+])
+def test_each_piece_changes_the_run(piece):
+    base = train(TrainConfig(**TINY), progress=False).metrics
+    changed = train(TrainConfig(**TINY, **piece), progress=False).metrics
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]  # noqa: E731
+    assert strip(changed) != strip(base)
