@@ -70,10 +70,15 @@ def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:
         if not finals:
             continue
         completion = np.array([f["goal_completion"] for f in finals])
+        train_completion = [f.get("train_goal_completion") for f in finals]
+        train_completion = np.array(train_completion) if None not in train_completion else None
         rows.append({
             "setting": setting, "method": method, "seeds": [f["seed"] for f in finals],
             "goal_completion_mean": float(completion.mean()), "goal_completion_std": float(completion.std()),
             "goal_completion_deterministic_mean": float(np.mean([f["goal_completion_deterministic"] for f in finals])),
+            # the authors' measure: success over the last 100 training episodes (None where not logged)
+            "train_goal_completion_mean": None if train_completion is None else float(train_completion.mean()),
+            "train_goal_completion_std": None if train_completion is None else float(train_completion.std()),
             "env_steps": int(np.mean([f["env_steps"] for f in finals])),
             "steps_to_95": [f["steps_to_95"] for f in finals],
             "wall_minutes": [round(f["wall_time_s"] / 60, 1) for f in finals],
@@ -82,17 +87,20 @@ def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:
 
 
 def summary_markdown(task: str, root: Path = RESULTS_ROOT) -> str:
-    """The summary rows as a markdown table (for the README and issue notes)."""
+    """The summary rows as a markdown table (for the README and issue notes): goal completion on
+    the fixed evaluation episodes, and on the last 100 training episodes (the authors' measure)."""
     lines = [
-        "| setting | method | seeds | goal completion (mean ± std) | deterministic | env steps "
-        "| steps to 95% | minutes |",
-        "|---|---|---|---|---|---|---|---|",
+        "| setting | method | seeds | goal completion (mean ± std) | deterministic | last 100 training episodes "
+        "| env steps | steps to 95% | minutes |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in summary_rows(task, root):
+        train = ("-" if row["train_goal_completion_mean"] is None
+                 else f"{row['train_goal_completion_mean']:.3f} ± {row['train_goal_completion_std']:.3f}")
         lines.append(
             f"| {row['setting']} | {row['method']} | {','.join(map(str, row['seeds']))} | "
             f"{row['goal_completion_mean']:.3f} ± {row['goal_completion_std']:.3f} | "
-            f"{row['goal_completion_deterministic_mean']:.3f} | {row['env_steps']:,} | "
+            f"{row['goal_completion_deterministic_mean']:.3f} | {train} | {row['env_steps']:,} | "
             f"{', '.join('-' if s is None else f'{s:,}' for s in row['steps_to_95'])} | "
             f"{', '.join(map(str, row['wall_minutes']))} |"
         )

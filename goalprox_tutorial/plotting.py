@@ -107,9 +107,11 @@ def plot_curves(
     dashed line with its band across the panel. ``colors`` maps labels to colours."""
     ax = ax if ax is not None else plt.subplots(figsize=(6, 4))[1]
     for label, label_runs in runs.items():
+        if not any(key in row for run in label_runs for row in run):
+            continue  # a method that does not log ``key`` (BC has no training episodes)
         steps = np.array([row["env_steps"] for row in label_runs[0]], dtype=float)
         length = min(len(run) for run in label_runs)
-        values = np.array([[float(row[key]) for row in run[:length]] for run in label_runs])
+        values = np.array([[float(row.get(key, np.nan)) for row in run[:length]] for run in label_runs])
         mean, std = values.mean(0), values.std(0)
         name = f"{label} ({len(label_runs)} seed{'s' * (len(label_runs) > 1)})"
         color = (colors or {}).get(label)
@@ -188,6 +190,9 @@ def plot_sweep(
     every panel (``colors``, or the order of first appearance), one legend for the figure."""
     if not curves:
         raise ValueError("no finished runs to plot")
+    logged = {k for by_method in curves.values() for runs in by_method.values() for run in runs for r in run for k in r}
+    if key not in logged:
+        raise ValueError(f"no run logs {key!r}; logged: {', '.join(sorted(logged))}")
     methods = list(dict.fromkeys(method for by_method in curves.values() for method in by_method))
     colors = colors or {method: f"C{i}" for i, method in enumerate(methods)}
     width = max(4.2 * len(curves), 1.3 * len(methods) + 1.5)  # room for the title and the legend

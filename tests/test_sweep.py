@@ -85,3 +85,23 @@ def test_fetch_sweeps_run_over_noise_factors(tmp_path):
     done = subprocess.run([sys.executable, "-m", "goalprox_tutorial", "sweep", "--task", "fetch_push", "--methods",
                            "bc", "--coverages", "0.5", "--out", str(tmp_path)], capture_output=True, text=True)
     assert done.returncode != 0 and "use --noises" in done.stderr
+
+
+def test_plot_draws_the_training_episode_measure_and_names_unknown_keys(tmp_path):
+    for seed in (0, 1):
+        run = experiments.run_dir("navigation", "cov0.25", "goalprox", seed, tmp_path)
+        run.mkdir(parents=True)
+        (run / "metrics.csv").write_text("env_steps,wall_time_s,goal_completion,goal_completion_deterministic,"
+                                         "train_goal_completion\n0,0,0.0,0.0,nan\n1000,1,0.5,0.4,0.6\n")
+        (run / "final.json").write_text(json.dumps({"goal_completion": 0.5}))
+        write_run(tmp_path, "cov0.25", "bc", seed, [0.3])  # BC logs no training episodes: left out
+    done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(tmp_path / "f.png"),
+               "--key", "train_goal_completion")
+    assert done.returncode == 0, done.stderr
+    done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(tmp_path / "g.png"), "--key", "nope")
+    assert done.returncode != 0 and "no run logs 'nope'" in done.stderr and "train_goal_completion" in done.stderr
+
+
+def test_a_preset_sweep_writes_the_variant(tmp_path):
+    (run,) = experiments.sweep_runs("navigation", ["goalprox"], [0.25], [0], tmp_path, variant="authors")
+    assert run.directory == tmp_path / "navigation" / "cov0.25" / "goalprox+authors" / "seed0"

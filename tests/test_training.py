@@ -137,4 +137,7 @@ def test_results_layout_is_read_back_and_summarised(tmp_path):
     (row,) = experiments.summary_rows("navigation", root=tmp_path)
     finals = [experiments.read_final(run)["goal_completion"] for run in runs]
     assert row["seeds"] == [0, 1] and row["goal_completion_mean"] == pytest.approx(np.mean(finals))
-    assert "| cov0.25 | goalprox | 0,1 |" in experiments.summary_markdown("navigation", root=tmp_path)
+    table = experiments.summary_markdown("navigation", root=tmp_path)
+    assert "| cov0.25 | goalprox | 0,1 |" in table and "last 100 training episodes" in table
+    trains = [experiments.read_final(run)["train_goal_completion"] for run in runs]
+    assert row["train_goal_completion_mean"] == pytest.approx(np.mean(trains))
