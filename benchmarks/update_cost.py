@@ -38,7 +38,7 @@ def measure(precision: str, updates: int) -> dict[str, float]:
     obs, _ = env.reset(seed=0)
     model = ActorCritic((19, 19, 4), env.single_action_space, config.encoder, config.shared_encoder)
     source = GoalProximityReward(load_demos(config.demos_path(), task="navigation"), config, generator)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
     normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma)
     autocast = (torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
                 if precision == "bf16" else contextlib.nullcontext())

@@ -187,6 +187,16 @@ class ActorCritic(nn.Module):
             actions = dist.sample()
         return actions, self._log_prob(dist, actions)
 
+    def act_with_value(self, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Sampled actions, their log-probabilities and V(s) for states (B, *state_shape); a shared
+        encoder runs once for both heads."""
+        actor_features = self._features(states, critic=False)
+        shared = self.grid and self.critic_encoder is self.actor_encoder
+        critic_features = actor_features if shared else self._features(states, critic=True)
+        dist = self._distribution(actor_features)
+        actions = dist.sample()
+        return actions, self._log_prob(dist, actions), self.critic(critic_features).float().squeeze(-1)
+
     def _log_prob(self, dist: Distribution, actions: torch.Tensor) -> torch.Tensor:
         log_prob = dist.log_prob(actions)
         return log_prob if self.discrete else log_prob.sum(-1)

@@ -295,6 +295,7 @@ class Rollout:
     final_index: torch.Tensor  # (D, 2) long
     last_states: torch.Tensor  # (N, *state)
     after_goal: torch.Tensor  # (T, N) bool: the episode had been at its goal before s_t
+    values: torch.Tensor | None = None  # (T, N) V(s_t) as the policy acted (``with_values``)
 
     @property
     def dones(self) -> torch.Tensor:
@@ -312,24 +313,42 @@ class Rollout:
         following[self.final_index[:, 0], self.final_index[:, 1]] = self.final_states
         return following
 
+    @torch.no_grad()
+    def next_values(self, value: Callable[[torch.Tensor], torch.Tensor]) -> torch.Tensor:
+        """V of the true s_{t+1} of every transition, (T, N), from the stored ``values``: only the
+        final and last states, which the policy never acted in, go through ``value``."""
+        if self.values is None:
+            raise ValueError("the rollout was collected without values (collect_rollout(..., with_values=True))")
+        following = torch.cat([self.values[1:], value(self.last_states)[None]])
+        if len(self.final_states):
+            following[self.final_index[:, 0], self.final_index[:, 1]] = value(self.final_states)
+        return following
+
     def all_states(self) -> torch.Tensor:
         """Every state the rollout touched, (T*N + N + D, *state): what ``evaluate_states`` scores."""
         return torch.cat([self.states.flatten(0, 1), self.last_states, self.final_states])
 
 
 @torch.no_grad()
-def collect_rollout(env: Any, model: ActorCritic, obs: np.ndarray, num_steps: int) -> tuple[Rollout, np.ndarray]:
+def collect_rollout(
+    env: Any, model: ActorCritic, obs: np.ndarray, num_steps: int, with_values: bool = False
+) -> tuple[Rollout, np.ndarray]:
     """Play ``num_steps`` steps of the stochastic policy in every copy of ``env`` (a batched task
-    env: ``Rollout.after_goal`` comes from its ``reached_goal``) from ``obs``.
+    env: ``Rollout.after_goal`` comes from its ``reached_goal``) from ``obs``. ``with_values``
+    also keeps V(s_t) from the same forward pass (``model.act_with_value``).
 
     Returns the rollout and the observation to continue from.
     """
     states, actions, log_probs, terminated, truncated, after_goal = [], [], [], [], [], []
-    finals, final_index = [], []
+    finals, final_index, values = [], [], []
     for t in range(num_steps):
         obs_tensor = torch.as_tensor(obs)
         after_goal.append(torch.as_tensor(env.reached_goal.copy()))
-        action, log_prob = model.act(obs_tensor)
+        if with_values:
+            action, log_prob, value = model.act_with_value(obs_tensor)
+            values.append(value)
+        else:
+            action, log_prob = model.act(obs_tensor)
         obs, _, term, trunc, info = env.step(action.numpy())
         states.append(obs_tensor)
         actions.append(action)
@@ -351,6 +370,7 @@ def collect_rollout(env: Any, model: ActorCritic, obs: np.ndarray, num_steps: in
         final_index=torch.cat(final_index) if final_index else torch.zeros((0, 2), dtype=torch.long),
         last_states=torch.as_tensor(obs),
         after_goal=torch.stack(after_goal),
+        values=torch.stack(values) if with_values else None,
     )
     return rollout, obs
 
@@ -479,7 +499,7 @@ class GoalProximityReward(RewardSource):
         self.ensemble = ProximityEnsemble(
             demos.state_shape, config.ensemble_size, config.proximity_encoder, config.proximity_head
         )
-        self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.proximity_lr)
+        self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.proximity_lr, fused=True)
         self.agent_buffer = StateBuffer(config.agent_buffer_size)
         self.episodes = FinishedEpisodes() if config.agent_data == "episodes" else None
 
@@ -735,7 +755,7 @@ def train(
         config.policy_heads,
     )
     reward_source = make_reward_source(config, demos, run.generator)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
     normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else None
 
     steps_per_update = config.num_envs * config.num_steps
@@ -753,14 +773,12 @@ def train(
             optimizer.param_groups[0]["lr"] = config.ppo.learning_rate * max(1.0 - progress_fraction, 0.0)
         with run.autocast:
             # roll out -> reward -> PPO update -> reward-source update
-            rollout, obs = collect_rollout(env, model, obs, config.num_steps)
-            if config.normalize_obs:
-                model.obs_rms.update(rollout.states.flatten(0, 1).float())
+            rollout, obs = collect_rollout(env, model, obs, config.num_steps, with_values=True)
             if config.proximity_update_first:  # the authors' order: update, then reward
                 source_logs = reward_source.update(rollout)
             raw_rewards, reward_logs = reward_source.rewards(rollout)
             rewards = normalizer(raw_rewards, rollout.dones) if normalizer is not None else raw_rewards
-            values, next_values = evaluate_states(model.value, rollout)
+            values, next_values = rollout.values, rollout.next_values(model.value)
             # without bootstrapping at time-outs (authors' code) a truncation ends the return as a goal does
             no_bootstrap = rollout.terminated if config.ppo.bootstrap_truncation else rollout.dones
             advantages, returns = compute_gae(
@@ -772,12 +790,14 @@ def train(
                 "returns": returns.flatten(), "values": values.flatten(),
             }
             ppo_logs = ppo_update(model, optimizer, batch, config.ppo, run.generator)
+            if config.normalize_obs:  # after the update: its log-probabilities and values used the old statistics
+                model.obs_rms.update(rollout.states.flatten(0, 1).float())
             if not config.proximity_update_first:
                 source_logs = reward_source.update(rollout)
         episodes = int(rollout.dones.sum())
         recent_episodes.extend(rollout.terminated[rollout.dones].tolist())  # time-major: in the order they ended
         logs = {
-            "train_goal_completion": float(np.mean(recent_episodes)) if recent_episodes else float("nan"),
+            **({"train_goal_completion": float(np.mean(recent_episodes))} if recent_episodes else {}),
             "train/success_rate": float(rollout.terminated.sum()) / max(episodes, 1),
             "train/episodes": episodes,
             "reward/raw_mean": raw_rewards.mean().item(),

@@ -143,3 +143,42 @@ def test_each_piece_changes_the_run(piece):
     changed = train(TrainConfig(**TINY, **piece), progress=False).metrics
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]  # noqa: E731
     assert strip(changed) != strip(base)
+
+
+def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
+    # with observation normalisation (MuJoCo tasks) the statistics change only after the update,
+    # so the first PPO epoch starts at probability ratio 1 and with the stored values
+    import goalprox_tutorial.training as training
+
+    gaps = []
+    original = training.ppo_update
+
+    def checking(model, optimizer, batch, config, generator):
+        with torch.no_grad():
+            log_probs, _, values = model.evaluate(batch["states"], batch["actions"])
+        gaps.append(((log_probs - batch["log_probs"]).abs().max().item(), (values - batch["values"]).abs().max().item()))
+        return original(model, optimizer, batch, config, generator)
+
+    monkeypatch.setattr(training, "ppo_update", checking)
+    config = TrainConfig.for_task("maze2d", total_steps=2 * 8 * 16, num_envs=8, num_steps=16, eval_interval=2,
+                                  eval_episodes=4, pretrain_epochs=1, torch_threads=1, online_samples=64)
+    train(config, progress=False)
+    assert len(gaps) == 2 and max(max(g) for g in gaps) < 1e-4, gaps
+
+
+def test_rollout_values_are_the_critics():
+    import gymnasium as gym
+    from goalprox_tutorial.tasks import make_env
+    from goalprox_tutorial.training import collect_rollout
+
+    env = make_env("navigation", num_envs=4, max_steps=5)
+    obs, _ = env.reset(seed=0)
+    torch.manual_seed(0)
+    model = ActorCritic((19, 19, 4), gym.spaces.Discrete(4), encoder="strided")
+    rollout, _ = collect_rollout(env, model, obs, 12, with_values=True)
+    assert len(rollout.final_states) > 0  # some episodes ended inside the rollout
+    with torch.no_grad():
+        from goalprox_tutorial.training import evaluate_states
+        now, following = evaluate_states(model.value, rollout)
+        torch.testing.assert_close(rollout.values, now, rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(rollout.next_values(model.value), following, rtol=1e-5, atol=1e-6)

@@ -130,7 +130,7 @@ def test_results_layout_is_read_back_and_summarised(tmp_path):
 
     for seed in (0, 1):
         out = experiments.run_dir("navigation", "cov0.25", "goalprox", seed, root=tmp_path)
-        train(TrainConfig(**{**TINY, "seed": seed}), out, progress=False)
+        train(TrainConfig(**{**TINY, "seed": seed, "max_steps": 8}), out, progress=False)
     runs = experiments.finished_runs("navigation", "cov0.25", "goalprox", root=tmp_path)
     assert [run.name for run in runs] == ["seed0", "seed1"]
     assert experiments.read_metrics(runs[0])[-1]["env_steps"] == 256

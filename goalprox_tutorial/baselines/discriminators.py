@@ -118,7 +118,7 @@ class DiscriminatorReward(RewardSource):
         )
         if config.spectral_norm:
             spectral_normalize(self.network)
-        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.discriminator_lr)
+        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.discriminator_lr, fused=True)
 
     def logits(self, inputs: torch.Tensor) -> torch.Tensor:
         """log D - log(1 - D) for discriminator inputs (B, *input): (B,)."""
