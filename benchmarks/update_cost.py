@@ -1,10 +1,12 @@
 """Cost of one Algorithm-1 update on NAVIGATION, phase by phase (rollout of 4,096 steps, proximity
-reward, values, PPO update, proximity update), for fp32 and bf16.
+reward, values of the final and last states, PPO update, proximity update), for fp32 and bf16.
 
     python benchmarks/update_cost.py [--updates 5] [--threads 2]
 
-Times the phases of ``training.train``'s loop body by calling the same functions, after one
-warm-up update. Prints seconds per update and the implied minutes per 1M environment steps.
+Runs ``training.algorithm1_iteration`` itself -- the loop body of ``training.train`` -- with each
+phase's function wrapped in a timer, after one warm-up update. Prints seconds per update (the
+whole iteration and its phases; "other" is GAE, reward normalisation and logging) and the
+implied minutes per 1M environment steps.
 """
 
 from __future__ import annotations
@@ -13,57 +15,50 @@ import argparse
 import contextlib
 import os
 import time
+from typing import Any, Callable
 
 import numpy as np
 import torch
 
+from goalprox_tutorial import training
 from goalprox_tutorial.artifacts import machine
-from goalprox_tutorial.demos import load_demos
-from goalprox_tutorial.ppo import ActorCritic, compute_gae, ppo_update
-from goalprox_tutorial.tasks import make_env
-from goalprox_tutorial.training import (
-    GoalProximityReward,
-    ReturnNormalizer,
-    TrainConfig,
-    collect_rollout,
-    evaluate_states,
-)
 
 
 def measure(precision: str, updates: int) -> dict[str, float]:
-    config = TrainConfig.paper(precision=precision)
+    config = training.TrainConfig.for_task("navigation", precision=precision)
     torch.manual_seed(0)
-    generator = torch.Generator().manual_seed(0)
-    env = make_env("navigation", num_envs=config.num_envs, max_steps=config.max_steps)
-    obs, _ = env.reset(seed=0)
-    model = ActorCritic((19, 19, 4), env.single_action_space, config.encoder, config.shared_encoder)
-    source = GoalProximityReward(load_demos(config.demos_path(), task="navigation"), config, generator)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
-    normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma)
+    learner = training.make_learner(config, torch.Generator().manual_seed(0))
+    learner.reward_source.pretrain()
     autocast = (torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
                 if precision == "bf16" else contextlib.nullcontext())
     times: dict[str, list[float]] = {}
 
-    def timed(name, fn, *args):
-        start = time.perf_counter()
-        out = fn(*args)
-        times.setdefault(name, []).append(time.perf_counter() - start)
-        return out
+    def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            out = fn(*args, **kwargs)
+            times.setdefault(name, []).append(time.perf_counter() - start)
+            return out
+        return wrapper
 
-    for _ in range(updates + 1):  # the first update warms up
-        with autocast:
-            rollout, obs = timed("rollout", collect_rollout, env, model, obs, config.num_steps)
-            raw, _ = timed("proximity reward", source.rewards, rollout)
-            rewards = normalizer(raw, rollout.dones)
-            values, next_values = timed("values", evaluate_states, model.value, rollout)
-            advantages, returns = compute_gae(rewards, values, next_values, rollout.terminated, rollout.dones,
-                                              config.ppo.gamma, config.ppo.gae_lambda)
-            batch = {"states": rollout.states.flatten(0, 1), "actions": rollout.actions.flatten(0, 1),
-                     "log_probs": rollout.log_probs.flatten(0, 1), "advantages": advantages.flatten(),
-                     "returns": returns.flatten(), "values": values.flatten()}
-            timed("PPO update", ppo_update, model, optimizer, batch, config.ppo, generator)
-            timed("proximity update", source.update, rollout)
-    return {name: float(np.mean(values[1:])) for name, values in times.items()}
+    source, rollout_class = learner.reward_source, training.Rollout
+    source.rewards = timed("proximity reward", source.rewards)
+    source.update = timed("proximity update", source.update)
+    originals = {"collect_rollout": training.collect_rollout, "ppo_update": training.ppo_update,
+                 "next_values": rollout_class.next_values}
+    training.collect_rollout = timed("rollout", originals["collect_rollout"])
+    training.ppo_update = timed("PPO update", originals["ppo_update"])
+    rollout_class.next_values = timed("values", originals["next_values"])
+    try:
+        for _ in range(updates + 1):  # the first update warms up
+            with autocast:
+                timed("whole iteration", training.algorithm1_iteration)(learner)
+    finally:
+        training.collect_rollout, training.ppo_update = originals["collect_rollout"], originals["ppo_update"]
+        rollout_class.next_values = originals["next_values"]
+    phases = {name: float(np.mean(values[1:])) for name, values in times.items()}
+    whole = phases.pop("whole iteration")
+    return {"whole": whole, **phases, "other": whole - sum(phases.values())}
 
 
 def main() -> None:
@@ -75,10 +70,10 @@ def main() -> None:
     print(f"machine: {machine()}, torch {torch.__version__}, {args.threads} threads")
     for precision in ("fp32", "bf16"):
         phases = measure(precision, args.updates)
-        total = sum(phases.values())
+        whole = phases.pop("whole")
         parts = ", ".join(f"{name} {seconds:.2f}" for name, seconds in phases.items())
-        print(f"{precision}: {total:.2f} s per 4,096-step update ({parts}); "
-              f"{total * 1e6 / 4096 / 60:.1f} min per 1M env steps (+ evaluation)")
+        print(f"{precision}: {whole:.2f} s per 4,096-step update ({parts}); "
+              f"{whole * 1e6 / 4096 / 60:.1f} min per 1M env steps (+ evaluation)")
 
 
 if __name__ == "__main__":

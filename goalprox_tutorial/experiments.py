@@ -24,7 +24,7 @@ from typing import Any, Callable
 import numpy as np
 
 from goalprox_tutorial.tasks import get_task
-from goalprox_tutorial.training import METHODS
+from goalprox_tutorial.config import METHODS
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 

@@ -13,19 +13,25 @@ Paper: Lee, Szot, Sun, Lim, NeurIPS 2021, Section 3 and Algorithm 1.
   fbar the ensemble mean and U the members' standard deviation.
 - Eq. 6 (ranking ablation): cross-entropy that ranks later expert states above earlier ones and
   expert states above agent states.
+- ``GoalProximityReward``: all of it as Algorithm 1's reward source -- Eq. 1 as offline
+  pretraining, Eq. 5 as the reward of every transition (s_t with its true s_{t+1}), Eq. 2 as the
+  online update from a buffer of agent states.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.networks import EnsembleNetwork
+from goalprox_tutorial.rollouts import FinishedEpisodes, RewardSource, Rollout, StateBuffer, evaluate_states
 
 
 def proximity_labels(
@@ -159,3 +165,95 @@ def pretrain_offline(
             optimizer.step()
             losses.append(loss.item())
     return losses
+
+
+# --- the reward source of Algorithm 1 ------------------------------------------------------------
+
+
+class GoalProximityReward(RewardSource):
+    """The paper's reward source: a goal proximity ensemble trained on Eq. 1, then Eq. 2, giving
+    the reward of Eq. 5.
+
+    Agent states enter a FIFO buffer (``agent_buffer_size``); every agent state is labelled 0.
+    Only states the agent acted in are added (not the final goal state of a successful episode,
+    which the expert labels say is proximity 1), and, as in the authors' code, agent trajectories
+    are cut at their first success: on MAZE2D, whose episodes go on at the goal, the states after
+    the ball first reached it stay out of the buffer (``cut_agent_at_goal``).
+    """
+
+    def __init__(self, demos: Demonstrations, config: TrainConfig, generator: torch.Generator) -> None:
+        self.config = config
+        self.generator = generator
+        states, labels = expert_states_and_labels(
+            demos.without_actions(), config.delta, config.label_kind, horizon=config.max_steps
+        )
+        self.expert_states = torch.as_tensor(states)
+        self.expert_labels = torch.as_tensor(labels)
+        self.ensemble = ProximityEnsemble(
+            demos.state_shape, config.ensemble_size, config.proximity_encoder, config.proximity_head
+        )
+        self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.proximity_lr, fused=True)
+        self.agent_buffer = StateBuffer(config.agent_buffer_size)
+        self.episodes = FinishedEpisodes() if config.agent_data == "episodes" else None
+
+    def pretrain(self) -> dict[str, float]:
+        """Eq. 1 for ``pretrain_epochs`` epochs over the expert states."""
+        losses = pretrain_offline(
+            self.ensemble, self.optimizer, self.expert_states, self.expert_labels,
+            self.config.pretrain_epochs, self.config.proximity_batch_size, self.generator,
+        )
+        steps_per_epoch = -(-len(self.expert_states) // self.config.proximity_batch_size)
+        return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
+
+    def _step(self, loss: torch.Tensor) -> None:
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+
+    def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
+        """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}."""
+        now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N)
+        unbiased = self.config.uncertainty_unbiased
+        stats_now, stats_next = ensemble_stats(now, unbiased), ensemble_stats(following, unbiased)
+        rewards = proximity_rewards(
+            stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef, self.config.clip_proximity
+        )
+        return rewards, {
+            "proximity/mean": stats_now.mean.mean().item(),
+            "proximity/uncertainty": stats_next.std.mean().item(),
+        }
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches (none
+        while the buffer is empty, or holds fewer than that when drawing without replacement)."""
+        kept = rollout.for_reward_learning(self.config.cut_agent_at_goal)
+        if self.episodes is not None:
+            self.agent_buffer.add(self.episodes.add(rollout, kept))  # whole finished episodes
+        else:
+            self.agent_buffer.add(rollout.states[kept])  # (K, *state), time-major
+        count, batch = self.config.online_samples, self.config.proximity_batch_size
+        replace = self.config.agent_sample_replacement
+        if self.agent_buffer.size < (1 if replace else count):
+            return {}
+        expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
+        agent_states = self.agent_buffer.sample(count, self.generator, replace)
+        losses, expert_means, agent_means = [], [], []
+        for start in range(0, count, batch):
+            e = expert_idx[start : start + batch]
+            expert_pred = self.ensemble(self.expert_states[e]).float()
+            agent_pred = self.ensemble(agent_states[start : start + batch]).float()
+            loss = online_loss(expert_pred, self.expert_labels[e], agent_pred)
+            self._step(loss)
+            losses.append(loss.item())
+            expert_means.append(expert_pred.mean().item())
+            agent_means.append(agent_pred.mean().item())
+        return {
+            "proximity/loss": float(np.mean(losses)),
+            "proximity/expert_prediction": float(np.mean(expert_means)),
+            "proximity/agent_prediction": float(np.mean(agent_means)),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"ensemble": self.ensemble.state_dict()}
+
+

@@ -20,15 +20,9 @@ from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.experiments import read_metrics
 from goalprox_tutorial.networks import EnsembleLinear
 from goalprox_tutorial.tasks import make_env
-from goalprox_tutorial.training import (
-    Rollout,
-    TrainConfig,
-    TrainResult,
-    collect_rollout,
-    evaluate_states,
-    final_summary,
-    train,
-)
+from goalprox_tutorial.rollouts import Rollout, collect_rollout, evaluate_states
+from goalprox_tutorial.runs import TrainResult, final_summary
+from goalprox_tutorial.training import TrainConfig, train
 
 TINY = dict(
     total_steps=2 * 8 * 16, num_envs=8, num_steps=16, eval_interval=1, eval_episodes=8, pretrain_epochs=1,

@@ -7,10 +7,15 @@ import numpy as np
 import pytest
 import torch
 
-from goalprox_tutorial.ppo import PPOConfig, ppo_update, ActorCritic
+from goalprox_tutorial.ppo import ActorCritic, PPOConfig, ppo_update
 from goalprox_tutorial.proximity import ProximityEnsemble, ensemble_stats
 from goalprox_tutorial.training import (
-    PRESETS, FinishedEpisodes, Rollout, StateBuffer, TrainConfig, train,
+    PRESETS,
+    FinishedEpisodes,
+    Rollout,
+    StateBuffer,
+    TrainConfig,
+    train,
 )
 
 TINY = dict(
@@ -156,7 +161,8 @@ def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
     def checking(model, optimizer, batch, config, generator):
         with torch.no_grad():
             log_probs, _, values = model.evaluate(batch["states"], batch["actions"])
-        gaps.append(((log_probs - batch["log_probs"]).abs().max().item(), (values - batch["values"]).abs().max().item()))
+        log_prob_gap = (log_probs - batch["log_probs"]).abs().max().item()
+        gaps.append((log_prob_gap, (values - batch["values"]).abs().max().item()))
         return original(model, optimizer, batch, config, generator)
 
     monkeypatch.setattr(training, "ppo_update", checking)
@@ -168,6 +174,7 @@ def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
 
 def test_rollout_values_are_the_critics():
     import gymnasium as gym
+
     from goalprox_tutorial.tasks import make_env
     from goalprox_tutorial.training import collect_rollout
 

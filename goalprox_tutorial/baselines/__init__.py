@@ -21,8 +21,9 @@ from typing import Callable
 from goalprox_tutorial.baselines.bc import train_bc
 from goalprox_tutorial.baselines.bco import train_bco
 from goalprox_tutorial.baselines.sqil import train_sqil
+from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.runs import TrainResult
 from goalprox_tutorial.tasks import get_task
-from goalprox_tutorial.training import TrainConfig, TrainResult
 
 TRAINERS = {"bc": train_bc, "bco": train_bco, "sqil": train_sqil}
 

@@ -32,9 +32,10 @@ import torch
 from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import expert_transitions
+from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.ppo import ActorCritic
+from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task
-from goalprox_tutorial.training import TrainConfig, TrainResult, load_training_demos, start_run
 
 
 def policy_network(config: TrainConfig) -> ActorCritic:

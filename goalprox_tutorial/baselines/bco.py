@@ -53,9 +53,11 @@ from goalprox_tutorial.baselines.common import (
     in_chunks,
     stack_pairs,
 )
+from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.evaluation import Policy
+from goalprox_tutorial.rollouts import collect_rollout
+from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
-from goalprox_tutorial.training import TrainConfig, TrainResult, collect_rollout, load_training_demos, start_run
 
 
 class UniformPolicy:

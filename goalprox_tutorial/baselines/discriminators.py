@@ -46,10 +46,11 @@ from torch import nn
 from torch.nn.utils.parametrizations import spectral_norm
 
 from goalprox_tutorial.baselines.common import expert_transitions, in_chunks, stack_pairs
+from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork
+from goalprox_tutorial.rollouts import RewardSource, Rollout
 from goalprox_tutorial.tasks import get_task
-from goalprox_tutorial.training import RewardSource, Rollout, TrainConfig
 
 USES_ACTIONS = {"gaifo-s": False, "gaifo": False, "gail": True}
 

@@ -1,0 +1,219 @@
+"""What Algorithm 1 moves around: a rollout of the batched environments, the agent-state
+buffers of a learned reward, and the interface every reward source implements.
+
+- ``Rollout`` / ``collect_rollout``: ``num_steps`` transitions of every copy, with the true
+  s_{t+1} at episode ends (``Rollout.next_states``) and, for PPO, the values of the acting pass;
+- ``evaluate_states``: a function of s_t and of the true s_{t+1}, in one chunked no-grad sweep;
+- ``RewardSource``: offline pretraining, rewards for a rollout, an online update;
+- ``StateBuffer`` (a FIFO of agent states) and ``FinishedEpisodes`` (the authors' whole episodes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from goalprox_tutorial.ppo import ActorCritic
+
+
+@dataclass
+class Rollout:
+    """``num_steps`` transitions of ``num_envs`` environments, time-major.
+
+    states (T, N, *state) are the states the policy acted in. The true next state of step t is
+    ``states[t + 1]``, except where the episode ended (``dones[t]``): there it is the final
+    observation, ``final_states[k]`` for ``final_index[k] = (t, n)``; after the last step it is
+    ``last_states`` (N, *state). ``after_goal`` marks the states whose episode had already been
+    at its goal (only on MAZE2D, where episodes go on after the goal is reached).
+    """
+
+    states: torch.Tensor
+    actions: torch.Tensor  # (T, N) discrete, (T, N, action_dim) continuous
+    log_probs: torch.Tensor  # (T, N)
+    terminated: torch.Tensor  # (T, N) bool: goal reached
+    truncated: torch.Tensor  # (T, N) bool: time limit
+    final_states: torch.Tensor  # (D, *state)
+    final_index: torch.Tensor  # (D, 2) long
+    last_states: torch.Tensor  # (N, *state)
+    after_goal: torch.Tensor  # (T, N) bool: the episode had been at its goal before s_t
+    values: torch.Tensor | None = None  # (T, N) V(s_t) as the policy acted (``with_values``)
+
+    @property
+    def dones(self) -> torch.Tensor:
+        return self.terminated | self.truncated
+
+    def for_reward_learning(self, cut_at_goal: bool) -> torch.Tensor:
+        """(T, N) bool: the transitions a learned reward trains on as agent data -- all of them,
+        or with ``cut_at_goal`` only those before the episode's first success (authors' code)."""
+        return ~self.after_goal if cut_at_goal else torch.ones_like(self.after_goal)
+
+    def next_states(self) -> torch.Tensor:
+        """The true s_{t+1} of every transition, (T, N, *state): never a reset observation, never
+        another environment's state."""
+        following = torch.cat([self.states[1:], self.last_states[None]])
+        following[self.final_index[:, 0], self.final_index[:, 1]] = self.final_states
+        return following
+
+    @torch.no_grad()
+    def next_values(self, value: Callable[[torch.Tensor], torch.Tensor]) -> torch.Tensor:
+        """V of the true s_{t+1} of every transition, (T, N), from the stored ``values``: only the
+        final and last states, which the policy never acted in, go through ``value``."""
+        if self.values is None:
+            raise ValueError("the rollout was collected without values (collect_rollout(..., with_values=True))")
+        following = torch.cat([self.values[1:], value(self.last_states)[None]])
+        if len(self.final_states):
+            following[self.final_index[:, 0], self.final_index[:, 1]] = value(self.final_states)
+        return following
+
+    def all_states(self) -> torch.Tensor:
+        """Every state the rollout touched, (T*N + N + D, *state): what ``evaluate_states`` scores."""
+        return torch.cat([self.states.flatten(0, 1), self.last_states, self.final_states])
+
+
+@torch.no_grad()
+def collect_rollout(
+    env: Any, model: ActorCritic, obs: np.ndarray, num_steps: int, with_values: bool = False
+) -> tuple[Rollout, np.ndarray]:
+    """Play ``num_steps`` steps of the stochastic policy in every copy of ``env`` (a batched task
+    env: ``Rollout.after_goal`` comes from its ``reached_goal``) from ``obs``. ``with_values``
+    also keeps V(s_t) from the same forward pass (``model.act_with_value``).
+
+    Returns the rollout and the observation to continue from.
+    """
+    states, actions, log_probs, terminated, truncated, after_goal = [], [], [], [], [], []
+    finals, final_index, values = [], [], []
+    for t in range(num_steps):
+        obs_tensor = torch.as_tensor(obs)
+        after_goal.append(torch.as_tensor(env.reached_goal.copy()))
+        if with_values:
+            action, log_prob, value = model.act_with_value(obs_tensor)
+            values.append(value)
+        else:
+            action, log_prob = model.act(obs_tensor)
+        obs, _, term, trunc, info = env.step(action.numpy())
+        states.append(obs_tensor)
+        actions.append(action)
+        log_probs.append(log_prob)
+        terminated.append(torch.as_tensor(term))
+        truncated.append(torch.as_tensor(trunc))
+        if "_final_obs" in info:
+            ended = np.flatnonzero(info["_final_obs"])
+            finals.append(torch.as_tensor(info["final_obs"][ended]))
+            final_index.append(torch.as_tensor(np.stack([np.full(len(ended), t), ended], axis=1)))
+    state_shape = obs.shape[1:]
+    rollout = Rollout(
+        states=torch.stack(states),
+        actions=torch.stack(actions),
+        log_probs=torch.stack(log_probs),
+        terminated=torch.stack(terminated),
+        truncated=torch.stack(truncated),
+        final_states=torch.cat(finals) if finals else torch.zeros((0, *state_shape), dtype=torch.as_tensor(obs).dtype),
+        final_index=torch.cat(final_index) if final_index else torch.zeros((0, 2), dtype=torch.long),
+        last_states=torch.as_tensor(obs),
+        after_goal=torch.stack(after_goal),
+        values=torch.stack(values) if with_values else None,
+    )
+    return rollout, obs
+
+
+@torch.no_grad()
+def evaluate_states(
+    fn: Callable[[torch.Tensor], torch.Tensor], rollout: Rollout, chunk: int = 256
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``fn`` on s_t and on the true s_{t+1} of every transition, in one batched sweep.
+
+    ``fn`` maps states (B, *state) to (..., B) (e.g. V: (B,), the ensemble: (M, B)). Returns
+    ``now`` and ``next``, each (..., T, N). Each state is scored once, in cache-sized chunks.
+    """
+    states = rollout.all_states()
+    scores = torch.cat([fn(states[i : i + chunk]).float() for i in range(0, len(states), chunk)], dim=-1)
+    steps, envs = rollout.actions.shape[:2]
+    now = scores[..., : steps * envs].reshape(*scores.shape[:-1], steps, envs)
+    following = torch.empty_like(now)
+    following[..., :-1, :] = now[..., 1:, :]
+    following[..., -1, :] = scores[..., steps * envs : steps * envs + envs]
+    t, n = rollout.final_index[:, 0], rollout.final_index[:, 1]
+    following[..., t, n] = scores[..., steps * envs + envs :]
+    return now, following
+
+
+class RewardSource:
+    """What Algorithm 1 needs from a reward: offline pretraining, rewards for a rollout, and an
+    online update from expert and agent states. Goal proximity and each discriminator baseline
+    implement these three methods; the training loop never looks inside."""
+
+    def pretrain(self) -> dict[str, float]:
+        return {}
+
+    def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
+        """Rewards (T, N) for every transition, and statistics to log."""
+        raise NotImplementedError
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+
+class StateBuffer:
+    """FIFO buffer of the last ``capacity`` agent states (Table 3: 4,096), sampled uniformly."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self.states: torch.Tensor | None = None  # allocated at the first ``add``
+        self.size = 0
+        self._next = 0
+
+    def add(self, states: torch.Tensor) -> None:
+        """Append states (B, *state), overwriting the oldest once full."""
+        states = states[-self.capacity :]
+        if not len(states):
+            return
+        if self.states is None:
+            self.states = torch.zeros((self.capacity, *states.shape[1:]), dtype=states.dtype)
+        slots = (self._next + torch.arange(len(states))) % self.capacity
+        self.states[slots] = states
+        self._next = int(slots[-1] + 1) % self.capacity
+        self.size = min(self.size + len(states), self.capacity)
+
+    def sample(self, count: int, generator: torch.Generator, replace: bool = True) -> torch.Tensor:
+        """``count`` stored states (count, *state), drawn with or without replacement."""
+        if self.states is None:
+            raise RuntimeError("the buffer is empty")
+        if not replace:
+            if count > self.size:
+                raise ValueError(f"cannot draw {count} states without replacement from {self.size}")
+            return self.states[torch.randperm(self.size, generator=generator)[:count]]
+        return self.states[torch.randint(self.size, (count,), generator=generator)]
+
+
+class FinishedEpisodes:
+    """The authors' agent data for Eq. 2: each environment's states are held until its episode
+    ends, then the whole episode -- s_0 ... s_T, the final state included -- is released."""
+
+    def __init__(self) -> None:
+        self.pending: dict[int, list[torch.Tensor]] = {}  # env -> state chunks of its running episode
+
+    def add(self, rollout: Rollout, kept: torch.Tensor) -> torch.Tensor:
+        """The states (K, *state) of the episodes that ended in ``rollout``, episode by episode;
+        states outside ``kept`` (T, N) are left out (and a final state whose last step is)."""
+        finals = {(int(t), int(n)): k for k, (t, n) in enumerate(rollout.final_index.tolist())}
+        steps, envs = rollout.dones.shape
+        released = []
+        for n in range(envs):  # a loop over envs and episode ends per rollout, not per step
+            start = 0
+            for t in torch.nonzero(rollout.dones[:, n]).flatten().tolist():
+                chunk = rollout.states[start : t + 1, n][kept[start : t + 1, n]]
+                final = rollout.final_states[finals[(t, n)]][None] if kept[t, n] else chunk[:0]
+                released += [*self.pending.pop(n, []), chunk, final]
+                start = t + 1
+            if start < steps:
+                self.pending.setdefault(n, []).append(rollout.states[start:, n][kept[start:, n]])
+        if not released:
+            return rollout.states[:0, 0]
+        return torch.cat(released)
+

@@ -1,0 +1,162 @@
+"""A run's plumbing, shared by every trainer (Algorithm 1 and the baselines without PPO):
+validation, threads, seeding and precision (``start_run``), evaluations logged to
+``metrics.csv``, and the final files (``checkpoint.pt``, ``final.json`` with provenance).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import datetime
+import io
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+
+from goalprox_tutorial.artifacts import atomic_write, provenance
+from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.demos import Demonstrations, load_demos
+from goalprox_tutorial.evaluation import Policy, goal_completion
+from goalprox_tutorial.rollouts import RewardSource
+
+
+@dataclass
+class TrainResult:
+    model: torch.nn.Module  # ActorCritic; sqil.SoftQNetwork for SQIL
+    reward_source: RewardSource
+    metrics: list[dict[str, float]]
+    config: TrainConfig
+
+
+def write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
+    columns = list(dict.fromkeys(key for row in metrics for key in row))
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(metrics)
+    atomic_write(path, buffer.getvalue())
+
+
+
+@dataclass
+class Run:
+    """A run in progress (made by ``start_run``): its config, output directory (or None),
+    precision context, random generator, provenance at the start, clock, and the metric rows
+    logged so far. ``train`` and the baselines without PPO evaluate and finish through it."""
+
+    config: TrainConfig
+    out: Path | None
+    autocast: contextlib.AbstractContextManager
+    generator: torch.Generator
+    started: dict[str, Any]
+    start_time: float
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None
+    metrics: list[dict[str, float]]
+
+    def evaluate(self, policy: Policy, env_steps: int, logs: dict[str, float]) -> bool:
+        """Goal completion of ``policy``, stochastic and deterministic, on the fixed evaluation
+        episodes; logs a row, rewrites ``metrics.csv``, returns True if ``on_evaluation`` asks to stop."""
+        env_params = self.config.env_params(evaluation=True)
+        episodes, seed = self.config.eval_episodes, self.config.seed
+        with self.autocast:
+            stochastic = goal_completion(policy, self.config.task, env_params, episodes, False, seed)
+            greedy = goal_completion(policy, self.config.task, env_params, episodes, True, seed)
+        row = {
+            "env_steps": env_steps,
+            "wall_time_s": round(time.perf_counter() - self.start_time, 2),
+            "goal_completion": stochastic,
+            "goal_completion_deterministic": greedy,
+            **logs,
+        }
+        self.metrics.append(row)
+        if self.out is not None:
+            write_metrics(self.out / "metrics.csv", self.metrics)
+        return self.on_evaluation is not None and bool(self.on_evaluation(row))
+
+    def finish(
+        self, model: torch.nn.Module, checkpoint: dict[str, Any], reward_source: RewardSource | None = None
+    ) -> TrainResult:
+        """Write ``checkpoint.pt`` (``{"policy": model, **checkpoint, "config"}``, state dicts
+        only) and ``final.json``; return the result."""
+        result = TrainResult(model, reward_source or RewardSource(), self.metrics, self.config)
+        if self.out is not None:
+            buffer = io.BytesIO()
+            torch.save({"policy": model.state_dict(), **checkpoint, "config": self.config.to_dict()}, buffer)
+            atomic_write(self.out / "checkpoint.pt", buffer.getvalue())
+            summary = final_summary(result, self.started)
+            atomic_write(self.out / "final.json", json.dumps(summary, indent=2) + "\n")
+        return result
+
+
+def start_run(
+    config: TrainConfig, out_dir: str | os.PathLike | None, command: str,
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None,
+) -> Run:
+    """Validate, set threads, seed, pick the precision and take the provenance of a run; write
+    ``config.json``. Every trainer (``train`` and the baselines without PPO) starts here."""
+    config.validate()
+    torch.set_num_threads(config.torch_threads or os.cpu_count() or 1)
+    torch.manual_seed(config.seed)
+    # No weight cache: parameters change inside the autocast region (optimiser steps), and a
+    # cached bfloat16 copy would silently keep the old weights.
+    autocast = (
+        torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
+        if config.precision == "bf16" else contextlib.nullcontext()
+    )
+    out = Path(out_dir) if out_dir is not None else None
+    started = provenance(command)  # commit and date as the run starts
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write(out / "config.json", json.dumps(config.to_dict(), indent=2) + "\n")
+    return Run(
+        config, out, autocast, torch.Generator().manual_seed(config.seed), started, time.perf_counter(),
+        on_evaluation, [],
+    )
+
+
+def load_training_demos(config: TrainConfig) -> Demonstrations:
+    """The run's demonstrations (``config.demos_path()``), checked to be at ``config.coverage``
+    (NAVIGATION, MAZE2D) or at noise 1 (FETCH)."""
+    demos = load_demos(config.demos_path(), task=config.task)
+    knob = config.knob
+    expected = config.coverage if knob == "coverage" else 1.0
+    if demos.metadata["params"].get(knob) != expected:
+        raise ValueError(
+            f"{config.demos_path()} holds demonstrations at {knob} "
+            f"{demos.metadata['params'].get(knob)}, expected {expected}"
+        )
+    return demos
+
+
+
+def steps_to_reach(metrics: list[dict[str, float]], target: float) -> int | None:
+    """Environment steps of the first evaluation with goal completion >= ``target`` (or None)."""
+    return next((int(row["env_steps"]) for row in metrics if row["goal_completion"] >= target), None)
+
+
+def final_summary(result: TrainResult, started: dict[str, Any]) -> dict[str, Any]:
+    """What ``final.json`` holds: the last evaluation, time to 95%, and the provenance of the run
+    (``started``, from ``artifacts.provenance`` at its start)."""
+    last = result.metrics[-1]
+    return {
+        "task": result.config.task,
+        "method": result.config.method,
+        "variant": result.config.variant,
+        result.config.knob: result.config.coverage if result.config.knob == "coverage" else result.config.noise,
+        "seed": result.config.seed,
+        "goal_completion": last["goal_completion"],
+        "goal_completion_deterministic": last["goal_completion_deterministic"],
+        "train_goal_completion": last.get("train_goal_completion"),  # last 100 training episodes (PPO methods)
+        "env_steps": int(last["env_steps"]),
+        "wall_time_s": last["wall_time_s"],
+        "steps_to_95": steps_to_reach(result.metrics, 0.95),
+        "eval_episodes": result.config.eval_episodes,
+        **started,
+        "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+

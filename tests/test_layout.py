@@ -1,0 +1,101 @@
+"""The package's shape: no import cycles between its modules, and Algorithm 1 takes a reward
+source of one's own."""
+
+import ast
+import pathlib
+
+import torch
+
+from goalprox_tutorial.rollouts import RewardSource, Rollout
+from goalprox_tutorial.training import TrainConfig, train
+
+PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "goalprox_tutorial"
+
+
+def module_name(path: pathlib.Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def import_graph() -> dict[str, set[str]]:
+    """module -> the package modules it imports anywhere in its body (function-level too)."""
+    modules = {module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph: dict[str, set[str]] = {name: set() for name in modules}
+    for name, path in modules.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("goalprox_tutorial"):
+                for alias in node.names:  # "from pkg import module" is an edge to the module itself
+                    target = f"{node.module}.{alias.name}"
+                    graph[name].add(target if target in modules else node.module)
+            elif isinstance(node, ast.Import):
+                graph[name] |= {a.name for a in node.names if a.name in modules}
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}  # 1 = on the current path, 2 = done
+
+    def visit(node: str, path: list[str]) -> list[str] | None:
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if nxt == node:
+                continue
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state and (cycle := visit(nxt, path + [nxt])):
+                return cycle
+        state[node] = 2
+        return None
+
+    for start in sorted(graph):
+        if start not in state and (cycle := visit(start, [start])):
+            return cycle
+    return None
+
+
+def test_find_cycle_finds_one():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
+
+
+def test_the_package_has_no_import_cycle():
+    graph = import_graph()
+    assert "goalprox_tutorial.proximity" in graph["goalprox_tutorial.training"]  # the graph is read
+    assert find_cycle(graph) is None, f"import cycle: {' -> '.join(find_cycle(graph))}"
+
+
+def test_the_method_lives_in_proximity_py():
+    from goalprox_tutorial import proximity
+
+    for name in ("proximity_labels", "offline_loss", "online_loss", "proximity_rewards", "ranking_loss",
+                 "pretrain_offline", "GoalProximityReward"):
+        assert getattr(proximity, name).__module__ == "goalprox_tutorial.proximity"
+
+
+class ConstantStepPenalty(RewardSource):
+    """A student's reward source: -1 per step, and a count of the calls Algorithm 1 makes."""
+
+    def __init__(self) -> None:
+        self.calls = {"pretrain": 0, "rewards": 0, "update": 0}
+
+    def pretrain(self) -> dict[str, float]:
+        self.calls["pretrain"] += 1
+        return {}
+
+    def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
+        self.calls["rewards"] += 1
+        return -torch.ones(rollout.actions.shape[:2]), {"mine/calls": float(self.calls["rewards"])}
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        self.calls["update"] += 1
+        return {}
+
+
+def test_train_takes_a_reward_source_of_ones_own():
+    source = ConstantStepPenalty()
+    config = TrainConfig(total_steps=3 * 8 * 16, num_envs=8, num_steps=16, eval_interval=1, eval_episodes=4,
+                         encoder="strided", torch_threads=1)
+    result = train(config, progress=False, reward_source=source)
+    assert source.calls == {"pretrain": 1, "rewards": 3, "update": 3}
+    assert result.reward_source is source and result.metrics[-1]["mine/calls"] == 3.0
+    assert result.metrics[-1]["reward/raw_mean"] == -1.0
