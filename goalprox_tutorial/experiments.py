@@ -23,8 +23,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.config import METHODS
+from goalprox_tutorial.tasks import get_task
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 

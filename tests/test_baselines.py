@@ -19,9 +19,9 @@ from goalprox_tutorial.baselines.sqil import TransitionBuffer, balanced_batch, s
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.experiments import read_metrics
 from goalprox_tutorial.networks import EnsembleLinear
-from goalprox_tutorial.tasks import make_env
 from goalprox_tutorial.rollouts import Rollout, collect_rollout, evaluate_states
 from goalprox_tutorial.runs import TrainResult, final_summary
+from goalprox_tutorial.tasks import make_env
 from goalprox_tutorial.training import TrainConfig, train
 
 TINY = dict(
