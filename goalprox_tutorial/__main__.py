@@ -107,7 +107,7 @@ def _comma_list(kind: type) -> Any:
 
 
 def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
-    from goalprox_tutorial.experiments import run_sweep, sweep_runs
+    from goalprox_tutorial.sweeps import run_sweep, sweep_runs
 
     extra = args.extra
     reserved = [flag for flag in extra if flag.split("=")[0] in SWEEP_SETS]
@@ -127,7 +127,8 @@ def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
         demos = TrainConfig.for_task(args.task, **{knob: value}).demos_path()
         if not (demos / "metadata.json").is_file():
             raise FileNotFoundError(f"no demonstration set at {demos} for {knob} {value}")
-    failures = run_sweep(runs, args.total_steps, extra, args.processes, args.torch_threads)
+    failures = run_sweep(runs, args.total_steps, extra, args.processes, args.torch_threads,
+                         progress_every=args.progress_every)
     if failures:
         raise RuntimeError(f"{len(failures)} of {len(runs)} runs failed")
 
@@ -201,6 +202,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", default=str(RESULTS_ROOT), help="results root (default: data/results)")
     sweep.add_argument("--processes", type=int, default=None, help="runs at a time (default: one per CPU core)")
     sweep.add_argument("--torch-threads", type=int, default=1, help="threads per run (default: 1)")
+    sweep.add_argument("--progress-every", type=float, default=60.0,
+                       help="seconds between lines on the running runs' latest step and goal completion")
     sweep.set_defaults(run=_sweep)
 
     plot = commands.add_parser("plot", help="curves of a sweep: one panel per setting, mean ± std over seeds")

@@ -1,30 +1,22 @@
-"""The results layout, sweeps that fill it, and reading it back:
-``data/results/<task>/<setting>/<method>/seed<k>/``; a named variant of a method (a preset or an
-ablation, ``TrainConfig.variant``) lives in ``<method>+<variant>/``.
+"""The results layout and reading it back: ``data/results/<task>/<setting>/<method>/seed<k>/``;
+a named variant of a method (a preset or an ablation, ``TrainConfig.variant``) lives in
+``<method>+<variant>/``. ``sweeps.py`` fills it.
 
 Each run directory holds what ``training.train`` writes: ``metrics.csv``, ``config.json``,
 ``final.json`` (and an uncommitted ``checkpoint.pt``); a sweep adds the run's ``train.log``.
-Plots and notebooks read only these files. A run counts as finished once it has a
-``final.json``, so a sweep that is stopped and restarted skips what it finished.
+Plots and notebooks read only these files.
 """
 
 from __future__ import annotations
 
 import csv
 import json
-import os
-import subprocess
-import sys
-import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from goalprox_tutorial.config import METHODS
-from goalprox_tutorial.tasks import get_task
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 
@@ -105,92 +97,6 @@ def summary_markdown(task: str, root: Path = RESULTS_ROOT) -> str:
             f"{', '.join(map(str, row['wall_minutes']))} |"
         )
     return "\n".join(lines)
-
-
-# --- sweeps -----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class SweepRun:
-    """One run of a sweep and where it writes; ``value`` is its coverage or noise (``knob``)."""
-
-    task: str
-    method: str
-    knob: str
-    value: float
-    seed: int
-    directory: Path
-
-    @property
-    def setting(self) -> str:
-        return setting_name(self.knob, self.value)
-
-    @property
-    def finished(self) -> bool:
-        return (self.directory / "final.json").is_file()
-
-    def command(self, total_steps: int, torch_threads: int, extra_args: list[str]) -> list[str]:
-        """The ``train`` command line of this run; ``extra_args`` are passed on unchanged."""
-        return [
-            sys.executable, "-m", "goalprox_tutorial", "train", "--task", self.task, "--method", self.method,
-            f"--{self.knob}", str(self.value), "--seed", str(self.seed), "--total-steps", str(total_steps),
-            "--torch-threads", str(torch_threads), "--quiet", "--out", str(self.directory), *extra_args,
-        ]
-
-
-def sweep_runs(
-    task: str, methods: list[str], values: list[float], seeds: list[int], root: Path = RESULTS_ROOT,
-    variant: str = "",
-) -> list[SweepRun]:
-    """Every (method, setting, seed) of a sweep, seed by seed (so a partial sweep has whole seeds);
-    ``values`` are coverages (NAVIGATION, MAZE2D) or noise factors (FETCH). A ``variant`` names
-    the runs' directories ``<method>+<variant>``."""
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise ValueError(f"unknown method(s) {unknown}; expected some of {list(METHODS)}")
-    knob = get_task(task).knob
-    return [
-        SweepRun(task, method, knob, float(value), seed,
-                 run_dir(task, setting_name(knob, value), f"{method}+{variant}" if variant else method, seed, root))
-        for seed in seeds for value in values for method in methods
-    ]
-
-
-def run_sweep(
-    runs: list[SweepRun], total_steps: int, extra_args: list[str], processes: int | None = None,
-    torch_threads: int = 1, log: Callable[[str], None] = print,
-) -> list[SweepRun]:
-    """Run the unfinished ``runs``, ``processes`` at a time (default: one per CPU core), each a
-    ``python -m goalprox_tutorial train`` process with ``torch_threads`` threads, its output in
-    ``<run>/train.log``. Finished runs (with a ``final.json``) are skipped. Returns the failures."""
-    todo = [run for run in runs if not run.finished]
-    processes = processes or os.cpu_count() or 1
-    log(f"{len(runs) - len(todo)} of {len(runs)} runs already finished; running {len(todo)}, {processes} at a time")
-
-    def execute(run: SweepRun) -> tuple[SweepRun, int, float]:
-        if run.finished:  # meanwhile, e.g. by another sweep over the same results
-            return run, 0, 0.0
-        run.directory.mkdir(parents=True, exist_ok=True)
-        start = time.perf_counter()
-        with open(run.directory / "train.log", "w") as output:
-            code = subprocess.run(run.command(total_steps, torch_threads, extra_args), stdout=output,
-                                  stderr=subprocess.STDOUT).returncode
-        return run, code, time.perf_counter() - start
-
-    failures = []
-    with ThreadPoolExecutor(max_workers=processes) as pool:  # threads that each wait on one process
-        futures = [pool.submit(execute, run) for run in todo]
-        for count, future in enumerate(as_completed(futures), start=1):
-            run, code, seconds = future.result()
-            name = f"{run.method} {run.setting} seed{run.seed}"
-            if code == 0:
-                result = read_final(run.directory)
-                log(f"[{count}/{len(todo)}] {name}: goal completion {result['goal_completion']:.3f} "
-                    f"({seconds / 60:.1f} min)")
-            else:
-                failures.append(run)
-                log(f"[{count}/{len(todo)}] {name} FAILED (exit {code}); see {run.directory / 'train.log'}")
-    return failures
 
 
 # --- reading a sweep back ---------------------------------------------------------------------

@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime
+import hashlib
 import io
 import json
 import os
@@ -112,7 +113,10 @@ def start_run(
     started = provenance(command)  # commit and date as the run starts
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        atomic_write(out / "config.json", json.dumps(config.to_dict(), indent=2) + "\n")
+        config_text = json.dumps(config.to_dict(), indent=2) + "\n"
+        atomic_write(out / "config.json", config_text)
+        # final.json records it: a final.json belongs to this config.json (sweeps.run_is_finished)
+        started["config_sha256"] = hashlib.sha256(config_text.encode()).hexdigest()
     return Run(
         config, out, autocast, torch.Generator().manual_seed(config.seed), started, time.perf_counter(),
         on_evaluation, [],

@@ -76,7 +76,7 @@ def test_plot_of_nothing_says_so(tmp_path):
 
 
 def test_fetch_sweeps_run_over_noise_factors(tmp_path):
-    from goalprox_tutorial.experiments import sweep_runs
+    from goalprox_tutorial.sweeps import sweep_runs
 
     (run,) = sweep_runs("fetch_push", ["goalprox"], [1.75], [2], tmp_path)
     assert run.directory == tmp_path / "fetch_push" / "noise1.75" / "goalprox" / "seed2"
@@ -103,5 +103,7 @@ def test_plot_draws_the_training_episode_measure_and_names_unknown_keys(tmp_path
 
 
 def test_a_preset_sweep_writes_the_variant(tmp_path):
-    (run,) = experiments.sweep_runs("navigation", ["goalprox"], [0.25], [0], tmp_path, variant="authors")
+    from goalprox_tutorial.sweeps import sweep_runs
+
+    (run,) = sweep_runs("navigation", ["goalprox"], [0.25], [0], tmp_path, variant="authors")
     assert run.directory == tmp_path / "navigation" / "cov0.25" / "goalprox+authors" / "seed0"
