@@ -10,6 +10,7 @@ Plots and notebooks read only these files.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from goalprox_tutorial.config import METHODS
+from goalprox_tutorial.tasks import get_task
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 
@@ -43,14 +45,33 @@ def read_metrics(directory: Path) -> list[dict[str, float]]:
 
 
 def finished_runs(task: str, setting: str, method: str, root: Path = RESULTS_ROOT) -> list[Path]:
-    """Run directories of one method and setting that have a ``final.json``, by seed."""
+    """Run directories of one method and setting that are finished (``run_is_finished``), by seed."""
     base = root / task / setting / method
-    runs = [d for d in base.glob("seed*") if (d / "final.json").is_file()]
+    runs = [d for d in base.glob("seed*") if run_is_finished(d)]
     return sorted(runs, key=lambda d: int(d.name.removeprefix("seed")))
 
 
 def read_final(directory: Path) -> dict[str, Any]:
     return json.loads((directory / "final.json").read_text())
+
+
+def config_sha256(directory: Path) -> str:
+    """sha256 of a run's ``config.json`` (``final.json`` records it at the end of the run)."""
+    return hashlib.sha256((directory / "config.json").read_bytes()).hexdigest()
+
+
+def run_is_finished(directory: Path) -> bool:
+    """True when ``directory`` holds a ``final.json`` that belongs to its ``config.json``: the
+    same config hash (runs made before the hash was recorded: the same task, method, seed and
+    knob value)."""
+    if not ((directory / "final.json").is_file() and (directory / "config.json").is_file()):
+        return False
+    final = read_final(directory)
+    if "config_sha256" in final:
+        return final["config_sha256"] == config_sha256(directory)
+    config = json.loads((directory / "config.json").read_text())
+    knob = get_task(config["task"]).knob
+    return all(final.get(key) == config.get(key) for key in ("task", "method", "seed", knob))
 
 
 def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:

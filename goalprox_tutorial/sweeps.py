@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import ctypes
 import datetime
-import hashlib
 import json
 import os
 import signal
@@ -32,29 +31,10 @@ from pathlib import Path
 from typing import Callable
 
 from goalprox_tutorial.config import METHODS
-from goalprox_tutorial.experiments import RESULTS_ROOT, read_final, run_dir, setting_name
+from goalprox_tutorial.experiments import RESULTS_ROOT, read_final, run_dir, run_is_finished, setting_name
 from goalprox_tutorial.tasks import get_task
 
 LOCK_NAME = "run.lock"
-
-
-def config_sha256(directory: Path) -> str:
-    """sha256 of a run's ``config.json`` (``final.json`` records it at the end of the run)."""
-    return hashlib.sha256((directory / "config.json").read_bytes()).hexdigest()
-
-
-def run_is_finished(directory: Path) -> bool:
-    """True when ``directory`` holds a ``final.json`` that belongs to its ``config.json``: the
-    same config hash (runs made before the hash was recorded: the same task, method, seed and
-    knob value)."""
-    if not ((directory / "final.json").is_file() and (directory / "config.json").is_file()):
-        return False
-    final = read_final(directory)
-    if "config_sha256" in final:
-        return final["config_sha256"] == config_sha256(directory)
-    config = json.loads((directory / "config.json").read_text())
-    knob = get_task(config["task"]).knob
-    return all(final.get(key) == config.get(key) for key in ("task", "method", "seed", knob))
 
 
 def _alive(pid: int) -> bool:

@@ -50,7 +50,14 @@ def write_run(root, setting, method, seed, completions):
     run.mkdir(parents=True)
     rows = "\n".join(f"{i * 1000},{i},{c},{c}" for i, c in enumerate(completions))
     (run / "metrics.csv").write_text("env_steps,wall_time_s,goal_completion,goal_completion_deterministic\n" + rows)
-    (run / "final.json").write_text(json.dumps({"goal_completion": completions[-1]}))
+    write_config_and_final(run, seed, {"goal_completion": completions[-1]})
+
+
+def write_config_and_final(run, seed, final):
+    """A config.json and a final.json that belongs to it (``experiments.run_is_finished``)."""
+    (run / "config.json").write_text(json.dumps({"task": "navigation", "method": "goalprox", "seed": seed}))
+    final = {**final, "config_sha256": experiments.config_sha256(run)}
+    (run / "final.json").write_text(json.dumps(final))
 
 
 def test_curves_are_read_by_setting_and_method_and_plotted(tmp_path):
@@ -93,7 +100,7 @@ def test_plot_draws_the_training_episode_measure_and_names_unknown_keys(tmp_path
         run.mkdir(parents=True)
         (run / "metrics.csv").write_text("env_steps,wall_time_s,goal_completion,goal_completion_deterministic,"
                                          "train_goal_completion\n0,0,0.0,0.0,nan\n1000,1,0.5,0.4,0.6\n")
-        (run / "final.json").write_text(json.dumps({"goal_completion": 0.5}))
+        write_config_and_final(run, seed, {"goal_completion": 0.5})
         write_run(tmp_path, "cov0.25", "bc", seed, [0.3])  # BC logs no training episodes: left out
     done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(tmp_path / "f.png"),
                "--key", "train_goal_completion")

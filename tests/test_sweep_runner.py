@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from goalprox_tutorial import experiments
-from goalprox_tutorial.sweeps import RunLock, run_is_finished
+from goalprox_tutorial.experiments import run_is_finished
+from goalprox_tutorial.sweeps import RunLock
 
 TINY = ["--num-envs", "8", "--num-steps", "16", "--eval-interval", "1", "--eval-episodes", "8",
         "--encoder", "strided", "--proximity-encoder", "strided", "--pretrain-epochs", "1"]
