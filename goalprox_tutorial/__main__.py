@@ -20,7 +20,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import io
+import os
 import shlex
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -28,14 +30,14 @@ from typing import Any
 
 from goalprox_tutorial.artifacts import atomic_write
 from goalprox_tutorial.demos import collect_demos, save_demos
-from goalprox_tutorial.experiments import RESULTS_ROOT
+from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
 from goalprox_tutorial.ppo import PPOConfig
 from goalprox_tutorial.tasks import TASKS
 from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train
 
 # train flags that a sweep sets for each run itself
 SWEEP_SETS = ("--task", "--method", "--coverage", "--noise", "--seed", "--total-steps", "--torch-threads", "--out",
-              "--quiet", "--demos", "--variant")
+              "--quiet", "--demos", "--variant", "--overwrite")
 
 
 def _command_line(argv: list[str]) -> str:
@@ -89,7 +91,21 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 
 def _train(args: argparse.Namespace, argv: list[str]) -> None:
     config = config_from_args(args)
-    result = train(config, out_dir=args.out, progress=not args.quiet, command=_command_line(argv))
+    target = Path(args.out)
+    if run_is_finished(target) and not args.overwrite:
+        raise ValueError(f"{target} holds a finished run; pass --overwrite to replace it")
+    # --overwrite: the new run is written beside the old one and swapped in at the end, so the
+    # directory holds either the old run or the new one, never a mix of their files
+    out = target.with_name(target.name + ".new") if args.overwrite and target.exists() else target
+    if out != target:
+        shutil.rmtree(out, ignore_errors=True)  # a .new left by an interrupted --overwrite
+    result = train(config, out_dir=out, progress=not args.quiet, command=_command_line(argv))
+    if out != target:
+        old = target.with_name(target.name + ".old")
+        shutil.rmtree(old, ignore_errors=True)
+        os.rename(target, old)
+        os.rename(out, target)
+        shutil.rmtree(old)
     last = result.metrics[-1]
     print(
         f"goal completion {last['goal_completion']:.3f} (deterministic "
@@ -184,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "applied before the other flags; names the variant (results: <method>+<preset>)")
     training.add_argument("--out", required=True, help="directory for metrics.csv, config.json, final.json")
     training.add_argument("--quiet", action="store_true", help="no progress bar")
+    training.add_argument("--overwrite", action="store_true",
+                          help="replace a finished run in --out (written beside it, swapped in at the end)")
     training.set_defaults(run=_train)
 
     sweep = commands.add_parser(

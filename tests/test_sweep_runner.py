@@ -127,3 +127,18 @@ def test_a_final_json_of_another_config_is_not_finished(tmp_path):
     config = json.loads((out / "config.json").read_text())
     (out / "config.json").write_text(json.dumps({**config, "seed": 7}, indent=2) + "\n")  # a new run started here
     assert not run_is_finished(out)
+
+
+def test_train_into_a_finished_run_refuses_unless_overwrite(tmp_path):
+    out = tmp_path / "run"
+    base = [sys.executable, "-m", "goalprox_tutorial", "train", "--total-steps", "128", "--out", str(out), "--quiet",
+            *TINY, "--torch-threads", "1"]
+    assert subprocess.run(base, capture_output=True).returncode == 0
+    before = (out / "final.json").read_bytes()
+    refused = subprocess.run([*base, "--seed", "3"], capture_output=True, text=True)
+    assert refused.returncode != 0 and "holds a finished run; pass --overwrite" in refused.stderr
+    assert "Traceback" not in refused.stderr and (out / "final.json").read_bytes() == before
+    replaced = subprocess.run([*base, "--seed", "3", "--overwrite"], capture_output=True, text=True)
+    assert replaced.returncode == 0, replaced.stderr
+    assert json.loads((out / "final.json").read_text())["seed"] == 3 and run_is_finished(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no .new or .old left
