@@ -8,7 +8,14 @@ reference implementation they check against:
 - ``experts``     BFS, the maze planner, the scripted Fetch experts                 (notebook 01)
 - ``demos``       observation-only demonstrations: collect, save, load               (notebook 01)
 - ``rendering``   frames of MuJoCo episodes, headless                                (notebook 01)
+- ``proximity``   labels, the ensemble, Eqs. 1/2/5/6 and the goal-proximity reward    (notebooks 02, 03)
+- ``ppo``, ``rollouts``, ``training``  PPO, rollouts, Algorithm 1 (``training.train``) (notebook 03)
+- ``config``      every setting (``TrainConfig``, Tables 2-3, presets)
+- ``baselines``   GAIfO-s, GAIfO, GAIL, BC, BCO, SQIL                                 (notebook 03b)
+- ``runs``, ``experiments``, ``sweeps``  run files, the results layout, sweeps
 - ``plotting``, ``widgets``  figures and an interactive demonstration browser
+
+Every module is importable from the top: ``import goalprox_tutorial as gp; gp.proximity``.
 
 Importing the package picks MuJoCo's headless renderer (``MUJOCO_GL=osmesa``, Debian's
 ``libosmesa6``) when no display and no ``MUJOCO_GL`` are set; set ``MUJOCO_GL=egl`` on a GPU.
@@ -23,4 +30,19 @@ from goalprox_tutorial.demos import Demonstrations, collect_demos, load_demos  #
 from goalprox_tutorial.tasks import TASKS, make_env, make_single_env  # noqa: E402
 
 __version__ = "0.1.0"
-__all__ = ["TASKS", "Demonstrations", "collect_demos", "load_demos", "make_env", "make_single_env"]
+
+# The modules, importable from the top (gp.proximity, gp.training, ...); loaded on first use, so
+# ``import goalprox_tutorial`` stays light.
+SUBMODULES = (
+    "artifacts", "baselines", "config", "demos", "evaluation", "experiments", "experts", "exercises", "networks",
+    "plotting", "ppo", "proximity", "rendering", "rollouts", "runs", "sweeps", "tasks", "training", "widgets",
+)
+__all__ = ["TASKS", "Demonstrations", "collect_demos", "load_demos", "make_env", "make_single_env", *SUBMODULES]
+
+
+def __getattr__(name: str):
+    if name in SUBMODULES:
+        import importlib
+
+        return importlib.import_module(f"goalprox_tutorial.{name}")
+    raise AttributeError(f"module 'goalprox_tutorial' has no attribute {name!r}")

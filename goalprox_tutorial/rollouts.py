@@ -15,6 +15,7 @@ from typing import Any, Callable
 
 import numpy as np
 import torch
+from gymnasium.vector import AutoresetMode
 
 from goalprox_tutorial.ppo import ActorCritic
 
@@ -77,17 +78,28 @@ class Rollout:
 def collect_rollout(
     env: Any, model: ActorCritic, obs: np.ndarray, num_steps: int, with_values: bool = False
 ) -> tuple[Rollout, np.ndarray]:
-    """Play ``num_steps`` steps of the stochastic policy in every copy of ``env`` (a batched task
-    env: ``Rollout.after_goal`` comes from its ``reached_goal``) from ``obs``. ``with_values``
-    also keeps V(s_t) from the same forward pass (``model.act_with_value``).
+    """Play ``num_steps`` steps of the stochastic policy in every copy of ``env`` from ``obs``.
+    ``with_values`` also keeps V(s_t) from the same forward pass (``model.act_with_value``).
+
+    ``env`` is a batched task env or any Gymnasium vector env with same-step autoreset (the true
+    final observation of an episode in ``info["final_obs"]``). ``Rollout.after_goal`` comes from
+    the env's ``reached_goal`` where it has one (the task envs), else it is all False.
 
     Returns the rollout and the observation to continue from.
     """
+    mode = getattr(env, "metadata", {}).get("autoreset_mode")
+    if mode is not None and mode != AutoresetMode.SAME_STEP:
+        raise ValueError(
+            f"collect_rollout needs a vector env with autoreset_mode=AutoresetMode.SAME_STEP (the true final "
+            f"observation of every episode), got {mode}; e.g. gymnasium.vector.SyncVectorEnv(fns, "
+            f"autoreset_mode=AutoresetMode.SAME_STEP)"
+        )
+    no_goal = np.zeros(len(obs), dtype=bool)
     states, actions, log_probs, terminated, truncated, after_goal = [], [], [], [], [], []
     finals, final_index, values = [], [], []
     for t in range(num_steps):
         obs_tensor = torch.as_tensor(obs)
-        after_goal.append(torch.as_tensor(env.reached_goal.copy()))
+        after_goal.append(torch.as_tensor(getattr(env, "reached_goal", no_goal).copy()))
         if with_values:
             action, log_prob, value = model.act_with_value(obs_tensor)
             values.append(value)
@@ -101,7 +113,8 @@ def collect_rollout(
         truncated.append(torch.as_tensor(trunc))
         if "_final_obs" in info:
             ended = np.flatnonzero(info["_final_obs"])
-            finals.append(torch.as_tensor(info["final_obs"][ended]))
+            # np.stack: a Gymnasium SyncVectorEnv gives an object array (None where no episode ended)
+            finals.append(torch.as_tensor(np.stack(info["final_obs"][ended])))
             final_index.append(torch.as_tensor(np.stack([np.full(len(ended), t), ended], axis=1)))
     state_shape = obs.shape[1:]
     rollout = Rollout(

@@ -99,3 +99,32 @@ def test_train_takes_a_reward_source_of_ones_own():
     assert source.calls == {"pretrain": 1, "rewards": 3, "update": 3}
     assert result.reward_source is source and result.metrics[-1]["mine/calls"] == 3.0
     assert result.metrics[-1]["reward/raw_mean"] == -1.0
+
+
+def test_every_module_is_reachable_from_the_top():
+    import goalprox_tutorial as gp
+
+    for name in gp.SUBMODULES:
+        assert getattr(gp, name).__name__ == f"goalprox_tutorial.{name}"
+    assert gp.proximity.GoalProximityReward and gp.training.train
+    with __import__("pytest").raises(AttributeError, match="no attribute 'nope'"):
+        _ = gp.nope
+
+
+def test_collect_rollout_works_on_a_gymnasium_vector_env():
+    import gymnasium as gym
+    import pytest
+    from gymnasium.vector import AutoresetMode
+
+    from goalprox_tutorial.ppo import ActorCritic
+    from goalprox_tutorial.rollouts import collect_rollout
+
+    env = gym.vector.SyncVectorEnv([lambda: gym.make("CartPole-v1")] * 3, autoreset_mode=AutoresetMode.SAME_STEP)
+    obs, _ = env.reset(seed=0)
+    model = ActorCritic((4,), env.single_action_space)
+    rollout, _ = collect_rollout(env, model, obs, 40, with_values=True)
+    assert rollout.states.shape == (40, 3, 4) and not rollout.after_goal.any()
+    assert len(rollout.final_states) == int(rollout.dones.sum()) > 0  # CartPole episodes end under a random policy
+    next_step = gym.vector.SyncVectorEnv([lambda: gym.make("CartPole-v1")] * 2)  # NEXT_STEP: no final observations
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        collect_rollout(next_step, model, next_step.reset(seed=0)[0], 5)
