@@ -21,6 +21,7 @@ import argparse
 import dataclasses
 import io
 import os
+import re
 import shlex
 import shutil
 import sys
@@ -238,6 +239,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# artifacts.atomic_write's temporary file ".<name>.<8 random characters>" beside the file it writes
+_TEMPORARY_NAME = re.compile(r"\.(.+)\.[a-z0-9_]{8}")
+
+
+def _os_error_message(error: OSError, out: str | None) -> str:
+    """One line, ``<what> (<path>)``, for an ``OSError``; the package's own (no errno) as they are."""
+    if error.strerror is None:  # raised by the package with a message of its own
+        return str(error)
+    what, path = error.strerror, error.filename if error.filename is not None else out
+    if path is None:
+        return what
+    path = Path(os.fsdecode(path) if isinstance(path, (str, bytes, os.PathLike)) else str(path))
+    if temporary := _TEMPORARY_NAME.fullmatch(path.name):
+        path = path.with_name(temporary[1])  # the file being written, not its temporary copy
+    if isinstance(error, FileExistsError) and path.exists() and not path.is_dir():
+        what = "exists and is not a directory"
+    elif isinstance(error, FileNotFoundError):  # the first missing directory on the way
+        while path.parent != path and not path.parent.exists():
+            path = path.parent
+    if error.filename2 is not None and Path(os.fsdecode(error.filename2)) != path:  # a rename
+        return f"{what} ({path} -> {os.fsdecode(error.filename2)})"
+    return f"{what} ({path})"
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
@@ -247,7 +272,9 @@ def main(argv: list[str] | None = None) -> None:
     args.extra = extra
     try:
         args.run(args, argv)
-    except (ValueError, FileNotFoundError, RuntimeError) as error:
+    except OSError as error:  # permissions, a file where a directory should be, a full disk, ...
+        sys.exit(f"error: {_os_error_message(error, getattr(args, 'out', None))}")
+    except (ValueError, RuntimeError) as error:
         sys.exit(f"error: {error}")
 
 

@@ -8,11 +8,14 @@ version for notebooks and tests; every field is also a flag of ``python -m goalp
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from goalprox_tutorial.ppo import PPOConfig
+from goalprox_tutorial.networks import ENCODERS
+from goalprox_tutorial.ppo import ADVANTAGE_SCOPES, POLICY_HEADS, PPOConfig
 from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.tasks.navigation import validate_coverage
 
@@ -21,6 +24,10 @@ DISCRIMINATOR_METHODS = ("gaifo-s", "gaifo", "gail")  # reward sources in baseli
 PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, "bfs-oracle")
 METHODS = (*PPO_METHODS, "bc", "bco", "sqil")  # the last three have their own trainers in baselines/
 AGENT_DATA = ("acted", "episodes")  # TrainConfig.agent_data
+PROXIMITY_HEADS = ("paper", "code")  # TrainConfig.proximity_head; proximity.HEADS (proximity imports config)
+LABEL_KINDS = ("exp", "linear")  # TrainConfig.label_kind
+PRECISIONS = ("fp32", "bf16")  # TrainConfig.precision
+SEED_LIMIT = 2**31 // 10_000  # a run resets its environments with seed * 10_000, which must fit in 32 bits
 
 # Tables 2 and 3 for the tasks other than NAVIGATION, whose settings are TrainConfig's defaults.
 # PPO: Table 2's 3e-4 (NAVIGATION keeps the authors' 1e-3, see PPOConfig), 10 epochs x 32
@@ -214,23 +221,118 @@ class TrainConfig:
         return PACKAGE_ROOT / "data" / "demos" / f"{self.task}_{setting}"
 
     def validate(self) -> None:
-        get_task(self.task)
+        """Raise ``ValueError`` for the first bad setting: one line naming the field and what it may be."""
+        spec = get_task(self.task)
+        if not isinstance(self.ppo, PPOConfig):
+            raise ValueError(f"ppo must be a PPOConfig, got {type(self.ppo).__name__}")
+        ppo = self.ppo
+        _check_real("coverage", self.coverage, 0, 1, "(]")
         validate_coverage(self.coverage)
-        if not self.noise > 0:
-            raise ValueError(f"noise must be a positive factor, got {self.noise}")
+        _check_real("noise", self.noise, 0)  # a positive factor
+        other = "noise" if spec.knob == "coverage" else "coverage"  # the knob this task does not have
+        if getattr(self, other) != _FIELD_DEFAULTS[other]:
+            raise ValueError(
+                f"{self.task} has no {other} knob (its knob is {spec.knob}); got {other}={getattr(self, other)}"
+            )
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; expected one of {list(METHODS)}")
-        if self.precision not in ("fp32", "bf16"):
+        if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be 'fp32' or 'bf16', got {self.precision!r}")
         if self.agent_data not in AGENT_DATA:
             raise ValueError(f"unknown agent_data {self.agent_data!r}; expected one of {AGENT_DATA}")
-        if self.total_steps < self.num_envs * self.num_steps:
+        for name, value, choices in (
+            ("label_kind", self.label_kind, LABEL_KINDS), ("encoder", self.encoder, ENCODERS),
+            ("proximity_encoder", self.proximity_encoder, ENCODERS), ("policy_heads", self.policy_heads, POLICY_HEADS),
+            ("proximity_head", self.proximity_head, PROXIMITY_HEADS),
+            ("ppo.advantage_scope", ppo.advantage_scope, ADVANTAGE_SCOPES),
+        ):
+            if not isinstance(value, str) or value not in choices:
+                raise ValueError(f"unknown {name} {value!r}; expected one of {list(choices)}")
+        for name in ("demos", "variant"):
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"{name} must be a string, got {getattr(self, name)!r}")
+        for prefix, config in (("", self), ("ppo.", ppo)):
+            for f in dataclasses.fields(config):
+                if isinstance(f.default, bool) and not isinstance(getattr(config, f.name), bool):
+                    raise ValueError(f"{prefix}{f.name} must be True or False, got {getattr(config, f.name)!r}")
+        for name in (
+            "total_steps", "max_steps", "num_envs", "num_steps", "ensemble_size", "proximity_batch_size",
+            "online_samples", "agent_buffer_size", "discriminator_batch_size", "bc_batch_size", "bc_patience",
+            "bc_max_epochs", "bco_pre_steps", "bco_inverse_batch_size", "sqil_batch_size", "sqil_buffer_size",
+            "eval_interval", "eval_episodes",
+        ):
+            _check_int(name, getattr(self, name), 1)
+        _check_int("ppo.epochs", ppo.epochs, 1)
+        _check_int("ppo.minibatches", ppo.minibatches, 1)
+        for name in ("pretrain_epochs", "lr_schedule_steps", "eval_max_steps", "torch_threads"):  # 0 = a default
+            _check_int(name, getattr(self, name), 0)
+        _check_int("seed", self.seed, 0, SEED_LIMIT)
+        for name, value, low, high, bounds in (
+            ("delta", self.delta, 0, 1, "(]"),
+            ("uncertainty_coef", self.uncertainty_coef, 0, None, "[)"),
+            ("proximity_lr", self.proximity_lr, 0, None, "()"),
+            ("discriminator_lr", self.discriminator_lr, 0, None, "()"),
+            ("bc_lr", self.bc_lr, 0, None, "()"),
+            ("bc_validation_fraction", self.bc_validation_fraction, 0, 1, "()"),
+            ("bco_alpha", self.bco_alpha, 0, 1, "[]"),  # 0: BCO(0), no rounds after the first
+            ("bco_inverse_lr", self.bco_inverse_lr, 0, None, "()"),
+            ("sqil_lr", self.sqil_lr, 0, None, "()"),
+            ("sqil_temperature", self.sqil_temperature, 0, None, "()"),
+            ("sqil_target_tau", self.sqil_target_tau, 0, 1, "(]"),
+            ("ppo.learning_rate", ppo.learning_rate, 0, None, "()"),
+            ("ppo.gamma", ppo.gamma, 0, 1, "(]"),
+            ("ppo.gae_lambda", ppo.gae_lambda, 0, 1, "(]"),
+            ("ppo.clip_coef", ppo.clip_coef, 0, None, "()"),
+            ("ppo.value_coef", ppo.value_coef, 0, None, "[)"),
+            ("ppo.entropy_coef", ppo.entropy_coef, 0, None, "[)"),
+            ("ppo.max_grad_norm", ppo.max_grad_norm, 0, None, "()"),
+        ):
+            _check_real(name, value, low, high, bounds)
+        for prefix, config in (("", self), ("ppo.", ppo)):  # any float field not checked above: finite
+            for f in dataclasses.fields(config):
+                if isinstance(f.default, float):
+                    _check_real(prefix + f.name, getattr(config, f.name), -math.inf, math.inf)
+        rollout = self.num_envs * self.num_steps
+        if self.total_steps < rollout:
             raise ValueError(
                 f"total_steps={self.total_steps} is less than one rollout "
                 f"({self.num_envs} envs x {self.num_steps} steps)"
             )
+        if ppo.minibatches > rollout:
+            raise ValueError(f"ppo.minibatches must be in [1, num_envs x num_steps = {rollout}], got {ppo.minibatches}")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
+_FIELD_DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+
+
+def _shown(value: Any) -> str:
+    return str(value) if isinstance(value, numbers.Real) and not isinstance(value, bool) else repr(value)
+
+
+def _check_int(name: str, value: Any, low: int, high: int | None = None) -> None:
+    """Raise unless ``value`` is an integer >= ``low`` (and < ``high``)."""
+    integer = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if integer and low <= value and (high is None or value < high):
+        return
+    allowed = f"an integer >= {low}" if high is None else f"an integer in [{low}, {high})"
+    raise ValueError(f"{name} must be {allowed}, got {_shown(value)}")
+
+
+def _check_real(name: str, value: Any, low: float, high: float | None = None, bounds: str = "()") -> None:
+    """Raise unless ``value`` is a finite number between ``low`` and ``high`` (None: no upper bound),
+    each end open or closed as ``bounds`` says: "(]" is low < value <= high."""
+    if high is None:
+        allowed = f"{'>' if bounds[0] == '(' else '>='} {low:g}"
+    elif math.isinf(low) and math.isinf(high):
+        allowed = ""
+    else:
+        allowed = f"in {bounds[0]}{low:g}, {high:g}{bounds[1]}"
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number {allowed}".rstrip() + f", got {_shown(value)}")
+    above = value > low if bounds[0] == "(" else value >= low
+    below = high is None or (value < high if bounds[1] == ")" else value <= high)
+    if not (above and below):
+        raise ValueError(f"{name} must be {allowed}, got {_shown(value)}")

@@ -20,6 +20,7 @@ Paper: Lee, Szot, Sun, Lim, NeurIPS 2021, Section 3 and Algorithm 1.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,7 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.config import PROXIMITY_HEADS, TrainConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.networks import EnsembleNetwork
 from goalprox_tutorial.rollouts import FinishedEpisodes, RewardSource, Rollout, StateBuffer, evaluate_states
@@ -43,14 +44,18 @@ def proximity_labels(
     delta^(T - t). ``kind="linear"``: 1 - (T - t) / horizon, floored at 0 (needs ``horizon``,
     the episode length H; Table 3's "1/H" decrement).
     """
+    if isinstance(length, bool) or not isinstance(length, numbers.Integral) or length < 0:
+        raise ValueError(f"length must be an integer >= 0, got {length!r}")
+    if isinstance(delta, bool) or not isinstance(delta, numbers.Real) or not 0.0 < delta <= 1.0:  # nan fails too
+        raise ValueError(f"delta must be a finite number in (0, 1], got {delta!r}")
+    if horizon is not None and (isinstance(horizon, bool) or not isinstance(horizon, numbers.Integral) or horizon < 1):
+        raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
     steps_to_goal = length - np.arange(length + 1)
     if kind == "exp":
-        if not 0.0 < delta <= 1.0:
-            raise ValueError(f"delta must be in (0, 1], got {delta}")
         return (delta**steps_to_goal).astype(np.float32)
     if kind == "linear":
-        if horizon is None or horizon < 1:
-            raise ValueError(f"linear labels need the episode horizon H >= 1, got {horizon}")
+        if horizon is None:
+            raise ValueError("linear labels need the episode horizon H >= 1, got None")
         return np.maximum(1.0 - steps_to_goal / horizon, 0.0).astype(np.float32)
     raise ValueError(f"unknown label kind {kind!r}; expected 'exp' or 'linear'")
 
@@ -64,7 +69,7 @@ def expert_states_and_labels(
     return states, labels
 
 
-HEADS = ("paper", "code")
+HEADS = PROXIMITY_HEADS  # defined in config, which checks TrainConfig.proximity_head
 
 
 class ProximityEnsemble(nn.Module):

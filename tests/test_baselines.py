@@ -300,7 +300,7 @@ def test_cli_train_writes_the_same_files_for_every_method(tmp_path, method):
     assert int(rows[-1]["env_steps"]) == (0 if method == "bc" else 256)
     final = json.loads((out / "final.json").read_text())
     config = json.loads((out / "config.json").read_text())
-    started = {key: final[key] for key in ("command", "commit", "date", "machine", "versions")}
+    started = {key: final[key] for key in ("command", "commit", "date", "machine", "versions", "config_sha256")}
     expected = final_summary(TrainResult(None, None, read_metrics(out), TrainConfig(**config)), started)
     assert {k: v for k, v in final.items() if k != "finished"} == {k: v for k, v in expected.items() if k != "finished"}
     assert final["method"] == config["method"] == method and "--method " + method in final["command"]

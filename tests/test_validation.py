@@ -1,0 +1,222 @@
+"""Every training input is checked before anything runs: one line naming the field and what it may be."""
+
+import dataclasses
+import errno
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from goalprox_tutorial import __main__ as cli
+from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.ppo import PPOConfig
+from goalprox_tutorial.proximity import proximity_labels
+from goalprox_tutorial.tasks import TASKS
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY_FLAGS = ["--num-envs", "8", "--num-steps", "16", "--eval-episodes", "4", "--encoder", "strided",
+              "--proximity-encoder", "strided", "--pretrain-epochs", "1", "--torch-threads", "1",
+              "--total-steps", "128"]
+
+BAD_CONFIGS = [
+    # (task, TrainConfig fields, PPOConfig fields, fragment of the message)
+    ("navigation", {"num_envs": 0}, {}, "num_envs must be an integer >= 1, got 0"),
+    ("navigation", {"num_steps": -3}, {}, "num_steps must be an integer >= 1"),
+    ("navigation", {"num_envs": 2.5}, {}, "num_envs must be an integer >= 1, got 2.5"),
+    ("navigation", {"num_envs": True}, {}, "num_envs must be an integer"),
+    ("navigation", {"ensemble_size": 0}, {}, "ensemble_size must be an integer >= 1"),
+    ("navigation", {"proximity_batch_size": 0}, {}, "proximity_batch_size must be an integer >= 1"),
+    ("navigation", {"online_samples": 0}, {}, "online_samples must be an integer >= 1"),
+    ("navigation", {"agent_buffer_size": -1}, {}, "agent_buffer_size must be an integer >= 1"),
+    ("navigation", {"discriminator_batch_size": 0}, {}, "discriminator_batch_size must be an integer >= 1"),
+    ("navigation", {"bc_batch_size": 0}, {}, "bc_batch_size must be an integer >= 1"),
+    ("navigation", {"bc_patience": 0}, {}, "bc_patience must be an integer >= 1"),
+    ("navigation", {"bc_max_epochs": 0}, {}, "bc_max_epochs must be an integer >= 1"),
+    ("navigation", {"bco_pre_steps": 0}, {}, "bco_pre_steps must be an integer >= 1"),
+    ("navigation", {"bco_inverse_batch_size": 0}, {}, "bco_inverse_batch_size must be an integer >= 1"),
+    ("navigation", {"sqil_batch_size": 0}, {}, "sqil_batch_size must be an integer >= 1"),
+    ("navigation", {"sqil_buffer_size": 0}, {}, "sqil_buffer_size must be an integer >= 1"),
+    ("navigation", {"eval_interval": 0}, {}, "eval_interval must be an integer >= 1"),
+    ("navigation", {"eval_episodes": 0}, {}, "eval_episodes must be an integer >= 1"),
+    ("navigation", {"max_steps": 0}, {}, "max_steps must be an integer >= 1"),
+    ("navigation", {"total_steps": 100}, {}, "less than one rollout"),
+    ("navigation", {"pretrain_epochs": -1}, {}, "pretrain_epochs must be an integer >= 0"),
+    ("navigation", {"lr_schedule_steps": -5}, {}, "lr_schedule_steps must be an integer >= 0, got -5"),
+    ("navigation", {"eval_max_steps": -1}, {}, "eval_max_steps must be an integer >= 0"),
+    ("navigation", {"torch_threads": -1}, {}, "torch_threads must be an integer >= 0"),
+    ("navigation", {"seed": -1}, {}, "seed must be an integer in [0, 214748)"),
+    ("navigation", {"seed": 2**31 // 10_000}, {}, "seed must be an integer in [0, 214748)"),
+    ("navigation", {"coverage": 0.0}, {}, "coverage must be in (0, 1]"),
+    ("navigation", {"coverage": math.nan}, {}, "coverage must be a finite number in (0, 1], got nan"),
+    ("navigation", {"noise": 1.75}, {}, "navigation has no noise knob (its knob is coverage); got noise=1.75"),
+    ("maze2d", {"noise": 2.0}, {}, "maze2d has no noise knob"),
+    ("fetch_push", {"coverage": 0.5}, {}, "fetch_push has no coverage knob (its knob is noise); got coverage=0.5"),
+    ("fetch_pick", {"noise": 0.0}, {}, "noise must be > 0, got 0.0"),
+    ("fetch_pick", {"noise": math.inf}, {}, "noise must be a finite number > 0, got inf"),
+    ("navigation", {"delta": 0.0}, {}, "delta must be in (0, 1]"),
+    ("navigation", {"delta": 1.5}, {}, "delta must be in (0, 1], got 1.5"),
+    ("navigation", {"uncertainty_coef": -0.1}, {}, "uncertainty_coef must be >= 0"),
+    ("navigation", {"proximity_lr": 0.0}, {}, "proximity_lr must be > 0"),
+    ("navigation", {"proximity_lr": math.inf}, {}, "proximity_lr must be a finite number > 0, got inf"),
+    ("navigation", {"discriminator_lr": -1e-4}, {}, "discriminator_lr must be > 0"),
+    ("navigation", {"bc_lr": math.nan}, {}, "bc_lr must be a finite number > 0, got nan"),
+    ("navigation", {"bco_inverse_lr": 0.0}, {}, "bco_inverse_lr must be > 0"),
+    ("navigation", {"sqil_lr": -1.0}, {}, "sqil_lr must be > 0"),
+    ("navigation", {"bc_validation_fraction": 1.0}, {}, "bc_validation_fraction must be in (0, 1)"),
+    ("navigation", {"bc_validation_fraction": 0.0}, {}, "bc_validation_fraction must be in (0, 1)"),
+    ("navigation", {"bco_alpha": 1.5}, {}, "bco_alpha must be in [0, 1]"),
+    ("navigation", {"bco_alpha": -0.1}, {}, "bco_alpha must be in [0, 1]"),
+    ("navigation", {"sqil_temperature": 0.0}, {}, "sqil_temperature must be > 0"),
+    ("navigation", {"sqil_target_tau": 0.0}, {}, "sqil_target_tau must be in (0, 1]"),
+    ("navigation", {"sqil_target_tau": 2.0}, {}, "sqil_target_tau must be in (0, 1]"),
+    ("navigation", {"label_kind": "cosine"}, {}, "unknown label_kind 'cosine'"),
+    ("navigation", {"encoder": "resnet"}, {}, "unknown encoder 'resnet'"),
+    ("navigation", {"proximity_encoder": "resnet"}, {}, "unknown proximity_encoder 'resnet'"),
+    ("navigation", {"policy_heads": "big"}, {}, "unknown policy_heads 'big'"),
+    ("navigation", {"proximity_head": "big"}, {}, "unknown proximity_head 'big'"),
+    ("navigation", {"method": "magic"}, {}, "unknown method 'magic'"),
+    ("navigation", {"precision": "fp16"}, {}, "precision must be 'fp32' or 'bf16'"),
+    ("navigation", {"agent_data": "all"}, {}, "unknown agent_data 'all'"),
+    ("navigation", {"normalize_obs": "yes"}, {}, "normalize_obs must be True or False"),
+    ("navigation", {}, {"learning_rate": 0.0}, "ppo.learning_rate must be > 0"),
+    ("navigation", {}, {"learning_rate": math.nan}, "ppo.learning_rate must be a finite number > 0, got nan"),
+    ("navigation", {}, {"gamma": 2.0}, "ppo.gamma must be in (0, 1], got 2.0"),
+    ("navigation", {}, {"gamma": 0.0}, "ppo.gamma must be in (0, 1]"),
+    ("navigation", {}, {"gae_lambda": 1.01}, "ppo.gae_lambda must be in (0, 1]"),
+    ("navigation", {}, {"clip_coef": 0.0}, "ppo.clip_coef must be > 0"),
+    ("navigation", {}, {"value_coef": -0.5}, "ppo.value_coef must be >= 0"),
+    ("navigation", {}, {"entropy_coef": -0.01}, "ppo.entropy_coef must be >= 0"),
+    ("navigation", {}, {"entropy_coef": math.inf}, "ppo.entropy_coef must be a finite number >= 0, got inf"),
+    ("navigation", {}, {"max_grad_norm": 0.0}, "ppo.max_grad_norm must be > 0"),
+    ("navigation", {}, {"epochs": 0}, "ppo.epochs must be an integer >= 1"),
+    ("navigation", {}, {"minibatches": 0}, "ppo.minibatches must be an integer >= 1"),
+    ("navigation", {"num_envs": 2, "num_steps": 2, "total_steps": 4}, {"minibatches": 8},
+     "ppo.minibatches must be in [1, num_envs x num_steps = 4], got 8"),
+    ("navigation", {}, {"advantage_scope": "all"}, "unknown ppo.advantage_scope 'all'"),
+    ("navigation", {}, {"anneal_lr": 1}, "ppo.anneal_lr must be True or False"),
+]
+
+
+@pytest.mark.parametrize("task, fields, ppo, message", BAD_CONFIGS,
+                         ids=[f"{task}-{next(iter({**fields, **ppo}))}" for task, fields, ppo, _ in BAD_CONFIGS])
+def test_a_bad_setting_is_refused_with_a_one_line_message(task, fields, ppo, message):
+    config = TrainConfig.for_task(task, ppo=ppo, **fields)
+    with pytest.raises(ValueError) as error:
+        config.validate()
+    text = str(error.value)
+    assert message in text and "\n" not in text
+
+
+def test_an_unknown_task_is_refused():
+    with pytest.raises(ValueError, match="unknown task 'nope'"):
+        TrainConfig(task="nope").validate()
+
+
+def test_every_task_s_defaults_validate():
+    for task in TASKS:
+        TrainConfig.for_task(task).validate()
+    TrainConfig.for_task("navigation", preset="authors").validate()
+    TrainConfig.fast().validate()
+    TrainConfig.for_task("navigation", bco_alpha=0.0).validate()  # BCO(0): no rounds after the first
+    TrainConfig.for_task("navigation", seed=2**31 // 10_000 - 1).validate()
+
+
+def _committed_configs() -> list[Path]:
+    listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "data/results", "data/diagnostics"],
+                            capture_output=True, text=True)
+    if listed.returncode == 0 and listed.stdout.strip():
+        return [ROOT / name for name in listed.stdout.split() if name.endswith("/config.json")]
+    return sorted((ROOT / "data").glob("results/*/*/*/seed*/config.json")) + sorted(
+        (ROOT / "data" / "diagnostics").glob("**/config.json"))
+
+
+def _from_dict(saved: dict) -> TrainConfig:
+    """The TrainConfig of a config.json (keys it does not know ignored, missing ones at their defaults)."""
+    known = {f.name for f in dataclasses.fields(PPOConfig)}
+    ppo = PPOConfig(**{key: value for key, value in saved.get("ppo", {}).items() if key in known})
+    known = {f.name for f in dataclasses.fields(TrainConfig)} - {"ppo"}
+    return TrainConfig(ppo=ppo, **{key: value for key, value in saved.items() if key in known})
+
+
+def test_every_committed_configuration_validates():
+    paths = _committed_configs()
+    assert any("data/results" in str(path) for path in paths)
+    for path in paths:
+        _from_dict(json.loads(path.read_text())).validate()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"length": -1}, "length must be an integer >= 0"),
+    ({"length": 2.5}, "length must be an integer >= 0"),
+    ({"length": 3, "delta": math.nan}, "delta must be a finite number in (0, 1]"),
+    ({"length": 3, "delta": 0.0}, "delta must be a finite number in (0, 1]"),
+    ({"length": 3, "delta": math.inf, "kind": "linear", "horizon": 4}, "delta must be a finite number in (0, 1]"),
+    ({"length": 3, "kind": "linear", "horizon": 0}, "horizon must be an integer >= 1"),
+    ({"length": 3, "kind": "linear", "horizon": 2.5}, "horizon must be an integer >= 1"),
+    ({"length": 3, "kind": "linear"}, "linear labels need the episode horizon"),
+    ({"length": 3, "kind": "cosine"}, "unknown label kind 'cosine'"),
+])
+def test_bad_label_arguments_are_refused(kwargs, message):
+    with pytest.raises(ValueError) as error:
+        proximity_labels(**kwargs)
+    assert message in str(error.value)
+
+
+def _train_cli(*flags: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "goalprox_tutorial", "train", *TINY_FLAGS, "--quiet", *flags],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--ppo-gamma", "2"], "ppo.gamma must be in (0, 1], got 2.0"),
+    (["--lr-schedule-steps", "-5"], "lr_schedule_steps must be an integer >= 0, got -5"),
+    (["--noise", "1.75"], "navigation has no noise knob (its knob is coverage); got noise=1.75"),
+    (["--task", "fetch_push", "--coverage", "0.5"], "fetch_push has no coverage knob"),
+    (["--seed", "999999999"], "seed must be an integer in [0, 214748), got 999999999"),
+    (["--eval-interval", "0"], "eval_interval must be an integer >= 1, got 0"),
+    (["--ppo-minibatches", "0"], "ppo.minibatches must be an integer >= 1, got 0"),
+    (["--ppo-learning-rate", "nan"], "ppo.learning_rate must be a finite number > 0, got nan"),
+])
+def test_cli_refuses_a_bad_setting_in_one_line(tmp_path, flags, message):
+    done = _train_cli(*flags, "--out", str(tmp_path / "run"))
+    assert done.returncode != 0 and message in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "run").exists()  # refused before anything was written
+
+
+def test_cli_refuses_an_out_that_is_a_file(tmp_path):
+    existing = tmp_path / "a_file"
+    existing.write_text("not a directory\n")
+    done = _train_cli("--out", str(existing))
+    assert done.returncode != 0 and "Traceback" not in done.stderr
+    assert done.stderr.strip() == f"error: exists and is not a directory ({existing})"
+    done = _train_cli("--out", str(existing / "run"))
+    assert done.returncode != 0 and done.stderr.strip() == f"error: Not a directory ({existing / 'run'})"
+
+
+@pytest.mark.parametrize("error, message", [
+    (PermissionError(errno.EACCES, "Permission denied", "/srv/runs/x"), "error: Permission denied (/srv/runs/x)"),
+    (IsADirectoryError(errno.EISDIR, "Is a directory", "/srv/runs/.x.png.a1b2c3d4", "/srv/runs/x.png"),
+     "error: Is a directory (/srv/runs/x.png)"),  # atomic_write's temporary file named as the file it writes
+    (OSError(errno.ENOSPC, "No space left on device"), "error: No space left on device (OUT)"),  # no file: --out
+    (FileNotFoundError("no demonstration set at somewhere"), "error: no demonstration set at somewhere"),
+])
+def test_cli_turns_os_errors_into_one_line(monkeypatch, tmp_path, error, message):
+    def fail(args, argv):
+        raise error
+
+    monkeypatch.setattr(cli, "_train", fail)
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["train", "--out", str(tmp_path / "run")])
+    assert exit_.value.code == message.replace("OUT", str(tmp_path / "run"))
+
+
+def test_cli_plot_into_a_missing_directory_names_it(tmp_path):
+    missing = tmp_path / "nonexistent_dir"
+    done = subprocess.run([sys.executable, "-m", "goalprox_tutorial", "plot", "--results",
+                           str(ROOT / "data" / "results" / "navigation"), "--out", str(missing / "x.png")],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert done.returncode != 0 and "Traceback" not in done.stderr
+    assert done.stderr.strip() == f"error: No such file or directory ({missing})"
