@@ -266,7 +266,9 @@ def ppo_update(
     config: PPOConfig, generator: torch.Generator, microbatch: int = 256,
 ) -> dict[str, float]:
     """``config.epochs`` passes of minibatch PPO over ``batch`` (flat tensors: states, actions,
-    log_probs, advantages, returns, values). Returns mean losses, keyed ``losses/...``.
+    log_probs, advantages, returns, values). Returns mean losses, keyed ``losses/...``, with the
+    approximate KL of the first minibatch before any step (~0: the batch is this policy's own)
+    and the explained variance of the returns by the values before the update (as CleanRL logs).
 
     Each minibatch's gradient is accumulated over slices of ``microbatch`` samples: the same
     gradient as one pass (up to rounding), but small slices stay in the CPU cache, which makes a
@@ -281,6 +283,7 @@ def ppo_update(
         advantages = batch["advantages"]
         batch = {**batch, "advantages": (advantages - advantages.mean()) / (advantages.std() + 1e-8)}
     totals = dict.fromkeys(("policy", "value", "entropy", "approx_kl", "clip_fraction"), 0.0)
+    first_minibatch_kl = None  # before any step: ~0 when the batch came from this very policy
     for _ in range(config.epochs):
         order = torch.randperm(size, generator=generator)
         for start in range(0, minibatch * config.minibatches, minibatch):
@@ -295,7 +298,16 @@ def ppo_update(
                 (loss / minibatch).backward()
                 for name, value in parts.items():
                     totals[name] += value.item()
+            if first_minibatch_kl is None:
+                first_minibatch_kl = totals["approx_kl"] / minibatch
             nn.utils.clip_grad_norm_(model.parameters(), config.max_grad_norm)
             optimizer.step()
     samples = config.epochs * minibatch * config.minibatches
-    return {f"losses/{name}": value / samples for name, value in totals.items()}
+    returns = batch["returns"].float()
+    residual_var = (returns - batch["values"].float()).var()
+    explained_variance = (1.0 - residual_var / returns.var()).item() if returns.var() > 0 else float("nan")
+    return {
+        **{f"losses/{name}": value / samples for name, value in totals.items()},
+        "losses/first_minibatch_kl": first_minibatch_kl,
+        "losses/explained_variance": explained_variance,  # of the returns by the values before the update
+    }

@@ -168,8 +168,10 @@ def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
     monkeypatch.setattr(training, "ppo_update", checking)
     config = TrainConfig.for_task("maze2d", total_steps=2 * 8 * 16, num_envs=8, num_steps=16, eval_interval=2,
                                   eval_episodes=4, pretrain_epochs=1, torch_threads=1, online_samples=64)
-    train(config, progress=False)
+    result = train(config, progress=False)
     assert len(gaps) == 2 and max(max(g) for g in gaps) < 1e-4, gaps
+    assert abs(result.metrics[-1]["losses/first_minibatch_kl"]) < 1e-5
+    assert result.metrics[-1]["losses/explained_variance"] <= 1.0
 
 
 def test_rollout_values_are_the_critics():

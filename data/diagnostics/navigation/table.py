@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shlex
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -24,6 +25,22 @@ def at(rows: list[dict[str, str]], steps: int, key: str) -> str:
     return f"{float(before[-1][key]):.3f}"
 
 
+COMMON = {"--task", "--method", "--coverage", "--seed", "--total-steps", "--torch-threads", "--out"}
+
+
+def run_flags(command: str) -> str:
+    """The flags of a train command other than the ones every run here has (task, method,
+    coverage, seed, budget, threads, output)."""
+    words, kept = shlex.split(command)[4:], []  # after "python -m goalprox_tutorial train"
+    while words:
+        word = words.pop(0)
+        if word in COMMON:
+            words.pop(0)
+        elif word != "--quiet":
+            kept.append(word)
+    return " ".join(kept) or "default"
+
+
 def main() -> None:
     print("| run | commit | flags | goal completion at 1M | at 2M | last 100 training episodes at 1M | at 2M |")
     print("|---|---|---|---|---|---|---|")
@@ -32,9 +49,7 @@ def main() -> None:
         rows = list(csv.DictReader(open(metrics)))
         final = folder / "final.json"
         info = json.loads(final.read_text()) if final.is_file() else {}
-        command = info.get("command", "")
-        flags = command.split("--seed")[0].split("--coverage 0.25")[-1].strip() if command else "(running)"
-        flags = flags.replace("--torch-threads 1", "").replace("--quiet", "").strip() or "default"
+        flags = run_flags(info["command"]) if "command" in info else "(running)"
         print(f"| `{folder.relative_to(HERE)}` | {info.get('commit', '?')[:7]} | `{flags}` | "
               f"{at(rows, 1_000_000, 'goal_completion')} | {at(rows, 2_000_000, 'goal_completion')} | "
               f"{at(rows, 1_000_000, 'train_goal_completion')} | {at(rows, 2_000_000, 'train_goal_completion')} |")
