@@ -37,7 +37,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     lengths = (50, 100)
-    print(f"| run | trained with episodes of | " + " | ".join(
+    print("| run | trained with episodes of | " + " | ".join(
         f"{p} at {n} steps" for n in lengths for p in ("stochastic", "deterministic")) + " |")
     print("|---|---|" + "---|" * 2 * len(lengths))
     for run in args.runs:

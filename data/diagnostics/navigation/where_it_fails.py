@@ -16,14 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from evaluate_checkpoints import load_policy  # noqa: E402  (same folder)
 
 from goalprox_tutorial.evaluation import eval_seeds
 from goalprox_tutorial.experts import shortest_distances
 from goalprox_tutorial.proximity import ProximityEnsemble, ensemble_stats
 from goalprox_tutorial.tasks import make_env
 from goalprox_tutorial.tasks import navigation as nav
-
-from evaluate_checkpoints import load_policy  # noqa: E402  (same folder)
 
 
 @torch.no_grad()
