@@ -57,10 +57,15 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
 # The authors' public code (``goal_prox/main.py --alg dpf``, defaults of ``rl-toolkit/rlf/args.py``,
 # ``goal_prox/method/prox_func.py``) where it differs from this package's defaults, each piece a
 # field of its own: ``TrainConfig.for_task(task, preset="authors")``, ``train --preset authors``.
-# Runs with a preset are the variant ``<method>+<preset>`` in the results layout. The preset is
-# NAVIGATION's protocol (its 100-step episodes); other tasks refuse it.
-PRESET_TASKS = {"authors": ("navigation",)}
+# Runs with a preset are the variant ``<method>+<preset>`` in the results layout. "authors" is
+# NAVIGATION's protocol (its 100-step episodes); other tasks refuse it. The other presets are the
+# paper's ablations of goal proximity (Figure 8), one setting each, for every task.
+PRESET_TASKS = {"authors": ("navigation",)}  # presets not named here apply to every task
 PRESETS: dict[str, dict[str, Any]] = {
+    "no-online": {"online_update": False},  # offline proximity only: Eq. 1, never Eq. 2
+    "no-uncertainty": {"uncertainty_coef": 0.0},  # lambda = 0 in Eq. 5
+    "linear": {"label_kind": "linear"},  # labels 1 - (T - t) / H instead of delta^(T - t)
+    "no-pretrain": {"pretrain_epochs": 0},  # no offline pretraining (Eq. 1) before Algorithm 1's loop
     "authors": {
         "max_steps": 100,  # fourrooms.py: max_steps=100 (Table 1: 50); evaluation stays at Table 1's 50
         "agent_data": "episodes",  # finished agent episodes with their final state s_T, all labelled 0
@@ -110,6 +115,7 @@ class TrainConfig:
     proximity_lr: float = 1e-3
     proximity_batch_size: int = 32
     pretrain_epochs: int = 5
+    online_update: bool = True  # Eq. 2 after every policy update; False: the offline function only (ablation)
     online_samples: int = 128  # expert and agent states per online update (authors' code)
     agent_buffer_size: int = 4096  # Table 3; the authors' code kept 10,000
     # Eq. 2's agent data: "acted" = every state the agent acted in, from each rollout; "episodes" =
@@ -170,7 +176,7 @@ class TrainConfig:
         spec = get_task(task)
         if preset and preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; expected one of {sorted(PRESETS)}")
-        if preset and task not in PRESET_TASKS[preset]:
+        if preset and task not in PRESET_TASKS.get(preset, (task,)):
             raise ValueError(f"preset {preset!r} is defined for {PRESET_TASKS[preset]}, not {task!r}")
         chosen = PRESETS.get(preset, {})
         task_settings = TASK_DEFAULTS.get(task, {})

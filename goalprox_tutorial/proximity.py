@@ -202,7 +202,9 @@ class GoalProximityReward(RewardSource):
         self.episodes = FinishedEpisodes() if config.agent_data == "episodes" else None
 
     def pretrain(self) -> dict[str, float]:
-        """Eq. 1 for ``pretrain_epochs`` epochs over the expert states."""
+        """Eq. 1 for ``pretrain_epochs`` epochs over the expert states (none: the ablation)."""
+        if self.config.pretrain_epochs == 0:
+            return {}
         losses = pretrain_offline(
             self.ensemble, self.optimizer, self.expert_states, self.expert_labels,
             self.config.pretrain_epochs, self.config.proximity_batch_size, self.generator,
@@ -231,6 +233,8 @@ class GoalProximityReward(RewardSource):
     def update(self, rollout: Rollout) -> dict[str, float]:
         """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches (none
         while the buffer is empty, or holds fewer than that when drawing without replacement)."""
+        if not self.config.online_update:  # the ablation: the offline function is never updated
+            return {}
         kept = rollout.for_reward_learning(self.config.cut_agent_at_goal)
         if self.episodes is not None:
             self.agent_buffer.add(self.episodes.add(rollout, kept))  # whole finished episodes

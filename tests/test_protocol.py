@@ -191,3 +191,27 @@ def test_rollout_values_are_the_critics():
         now, following = evaluate_states(model.value, rollout)
         torch.testing.assert_close(rollout.values, now, rtol=1e-5, atol=1e-6)
         torch.testing.assert_close(rollout.next_values(model.value), following, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("preset, field, value", [
+    ("no-online", "online_update", False), ("no-uncertainty", "uncertainty_coef", 0.0),
+    ("linear", "label_kind", "linear"), ("no-pretrain", "pretrain_epochs", 0),
+])
+def test_an_ablation_preset_changes_its_one_setting(preset, field, value):
+    for task in ("navigation", "fetch_push"):
+        base, variant = TrainConfig.for_task(task).to_dict(), TrainConfig.for_task(task, preset=preset).to_dict()
+        changed = {k for k in base if base[k] != variant[k]}
+        assert changed == {field, "variant"} and variant[field] == value and variant["variant"] == preset
+
+
+def test_no_online_update_keeps_the_offline_function():
+    result = train(TrainConfig(**TINY, online_update=False), progress=False)
+    pretrained = train(TrainConfig(**{**TINY, "total_steps": 8 * 16}, online_update=False), progress=False)
+    for a, b in zip(result.reward_source.ensemble.parameters(), pretrained.reward_source.ensemble.parameters()):
+        assert torch.equal(a, b)  # 3 updates or 1: the same pretrained weights
+    assert "proximity/loss" not in result.metrics[-1]
+
+
+def test_no_pretraining_starts_from_the_initial_function():
+    result = train(TrainConfig(**{**TINY, "pretrain_epochs": 0}), progress=False)
+    assert "proximity/pretrain_loss" not in result.metrics[0] and "proximity/loss" in result.metrics[-1]
