@@ -27,6 +27,7 @@ AGENT_DATA = ("acted", "episodes")  # TrainConfig.agent_data
 PROXIMITY_HEADS = ("paper", "code")  # TrainConfig.proximity_head; proximity.HEADS (proximity imports config)
 LABEL_KINDS = ("exp", "linear")  # TrainConfig.label_kind
 PRECISIONS = ("fp32", "bf16")  # TrainConfig.precision
+PROXIMITY_LOSSES = ("regression", "ranking")  # TrainConfig.proximity_loss
 SEED_LIMIT = 2**31 // 10_000  # a run resets its environments with seed * 10_000, which must fit in 32 bits
 
 # Tables 2 and 3 for the tasks other than NAVIGATION, whose settings are TrainConfig's defaults.
@@ -66,6 +67,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "no-uncertainty": {"uncertainty_coef": 0.0},  # lambda = 0 in Eq. 5
     "linear": {"label_kind": "linear"},  # labels 1 - (T - t) / H instead of delta^(T - t)
     "no-pretrain": {"pretrain_epochs": 0},  # no offline pretraining (Eq. 1) before Algorithm 1's loop
+    "ranking": {"proximity_loss": "ranking"},  # Eq. 6 instead of regression to delta^(T - t)
     "authors": {
         "max_steps": 100,  # fourrooms.py: max_steps=100 (Table 1: 50); evaluation stays at Table 1's 50
         "agent_data": "episodes",  # finished agent episodes with their final state s_T, all labelled 0
@@ -116,6 +118,7 @@ class TrainConfig:
     proximity_batch_size: int = 32
     pretrain_epochs: int = 5
     online_update: bool = True  # Eq. 2 after every policy update; False: the offline function only (ablation)
+    proximity_loss: str = "regression"  # "regression": Eqs. 1-2; "ranking": Eq. 6 (ablation, needs no delta)
     online_samples: int = 128  # expert and agent states per online update (authors' code)
     agent_buffer_size: int = 4096  # Table 3; the authors' code kept 10,000
     # Eq. 2's agent data: "acted" = every state the agent acted in, from each rollout; "episodes" =
@@ -250,6 +253,7 @@ class TrainConfig:
             ("label_kind", self.label_kind, LABEL_KINDS), ("encoder", self.encoder, ENCODERS),
             ("proximity_encoder", self.proximity_encoder, ENCODERS), ("policy_heads", self.policy_heads, POLICY_HEADS),
             ("proximity_head", self.proximity_head, PROXIMITY_HEADS),
+            ("proximity_loss", self.proximity_loss, PROXIMITY_LOSSES),
             ("ppo.advantage_scope", ppo.advantage_scope, ADVANTAGE_SCOPES),
         ):
             if not isinstance(value, str) or value not in choices:

@@ -114,15 +114,19 @@ def online_loss(
     return offline_loss(expert_predictions, expert_labels) + (agent_predictions**2).mean(dim=1).sum()
 
 
+def ranking_loss_within(earlier: torch.Tensor, later: torch.Tensor) -> torch.Tensor:
+    """Eq. 6, offline part: cross-entropy ranking the later state of each expert pair above the
+    earlier one, -log sigmoid(f(later) - f(earlier)); predictions (M, B), summed over members."""
+    return F.softplus(earlier - later).mean(dim=1).sum()
+
+
 def ranking_loss(
     earlier: torch.Tensor, later: torch.Tensor, expert: torch.Tensor, agent: torch.Tensor
 ) -> torch.Tensor:
     """Eq. 6: cross-entropy ranking later expert states above earlier ones (``earlier``, ``later``:
     predictions (M, B) on pairs from the same trajectory) and expert states above agent states
     (``expert``, ``agent``: (M, B)). Needs no delta."""
-    within = F.softplus(earlier - later).mean(dim=1)  # -log sigmoid(f(later) - f(earlier))
-    versus_agent = F.softplus(agent - expert).mean(dim=1)
-    return (within + versus_agent).sum()
+    return ranking_loss_within(earlier, later) + F.softplus(agent - expert).mean(dim=1).sum()
 
 
 def proximity_rewards(
@@ -177,7 +181,8 @@ def pretrain_offline(
 
 class GoalProximityReward(RewardSource):
     """The paper's reward source: a goal proximity ensemble trained on Eq. 1, then Eq. 2, giving
-    the reward of Eq. 5.
+    the reward of Eq. 5 (with ``proximity_loss="ranking"``: trained on Eq. 6 instead, the
+    paper's ranking ablation; the reward is the same Eq. 5 on its outputs).
 
     Agent states enter a FIFO buffer (``agent_buffer_size``); every agent state is labelled 0.
     Only states the agent acted in are added (not the final goal state of a successful episode,
@@ -194,6 +199,9 @@ class GoalProximityReward(RewardSource):
         )
         self.expert_states = torch.as_tensor(states)
         self.expert_labels = torch.as_tensor(labels)
+        # Eq. 6's expert pairs: index i with s_i, s_{i+1} consecutive states of one demonstration
+        last = np.cumsum(np.asarray(demos.lengths) + 1) - 1  # index of each demonstration's last state
+        self.pair_starts = torch.as_tensor(np.setdiff1d(np.arange(len(states) - 1), last))
         self.ensemble = ProximityEnsemble(
             demos.state_shape, config.ensemble_size, config.proximity_encoder, config.proximity_head
         )
@@ -202,14 +210,30 @@ class GoalProximityReward(RewardSource):
         self.episodes = FinishedEpisodes() if config.agent_data == "episodes" else None
 
     def pretrain(self) -> dict[str, float]:
-        """Eq. 1 for ``pretrain_epochs`` epochs over the expert states (none: the ablation)."""
+        """Eq. 1 for ``pretrain_epochs`` epochs over the expert states (none: the ablation); with
+        ``proximity_loss="ranking"`` Eq. 6's within-demonstration ranking over the expert pairs."""
         if self.config.pretrain_epochs == 0:
             return {}
+        if self.config.proximity_loss == "ranking":
+            return self._pretrain_ranking()
         losses = pretrain_offline(
             self.ensemble, self.optimizer, self.expert_states, self.expert_labels,
             self.config.pretrain_epochs, self.config.proximity_batch_size, self.generator,
         )
         steps_per_epoch = -(-len(self.expert_states) // self.config.proximity_batch_size)
+        return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
+
+    def _pretrain_ranking(self) -> dict[str, float]:
+        batch, losses = self.config.proximity_batch_size, []
+        for _ in range(self.config.pretrain_epochs):
+            order = self.pair_starts[torch.randperm(len(self.pair_starts), generator=self.generator)]
+            for start in range(0, len(order), batch):
+                i = order[start : start + batch]
+                loss = ranking_loss_within(self.ensemble(self.expert_states[i]).float(),
+                                           self.ensemble(self.expert_states[i + 1]).float())
+                self._step(loss)
+                losses.append(loss.item())
+        steps_per_epoch = -(-len(self.pair_starts) // batch)
         return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
 
     def _step(self, loss: torch.Tensor) -> None:
@@ -246,12 +270,20 @@ class GoalProximityReward(RewardSource):
             return {}
         expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
         agent_states = self.agent_buffer.sample(count, self.generator, replace)
+        ranking = self.config.proximity_loss == "ranking"
+        if ranking:  # Eq. 6 online: as many expert pairs, each ranked within, and expert above agent
+            pair_idx = self.pair_starts[torch.randint(len(self.pair_starts), (count,), generator=self.generator)]
         losses, expert_means, agent_means = [], [], []
         for start in range(0, count, batch):
             e = expert_idx[start : start + batch]
             expert_pred = self.ensemble(self.expert_states[e]).float()
             agent_pred = self.ensemble(agent_states[start : start + batch]).float()
-            loss = online_loss(expert_pred, self.expert_labels[e], agent_pred)
+            if ranking:
+                i = pair_idx[start : start + batch]
+                earlier, later = self.ensemble(self.expert_states[i]).float(), self.ensemble(self.expert_states[i + 1])
+                loss = ranking_loss(earlier, later.float(), expert_pred, agent_pred)
+            else:
+                loss = online_loss(expert_pred, self.expert_labels[e], agent_pred)
             self._step(loss)
             losses.append(loss.item())
             expert_means.append(expert_pred.mean().item())

@@ -196,6 +196,7 @@ def test_rollout_values_are_the_critics():
 @pytest.mark.parametrize("preset, field, value", [
     ("no-online", "online_update", False), ("no-uncertainty", "uncertainty_coef", 0.0),
     ("linear", "label_kind", "linear"), ("no-pretrain", "pretrain_epochs", 0),
+    ("ranking", "proximity_loss", "ranking"),
 ])
 def test_an_ablation_preset_changes_its_one_setting(preset, field, value):
     for task in ("navigation", "fetch_push"):
@@ -215,3 +216,19 @@ def test_no_online_update_keeps_the_offline_function():
 def test_no_pretraining_starts_from_the_initial_function():
     result = train(TrainConfig(**{**TINY, "pretrain_epochs": 0}), progress=False)
     assert "proximity/pretrain_loss" not in result.metrics[0] and "proximity/loss" in result.metrics[-1]
+
+
+def test_the_ranking_variant_trains_on_eq6_and_ranks_later_states_higher(navigation_demos_25):
+    from goalprox_tutorial.proximity import GoalProximityReward
+
+    config = TrainConfig(**{**TINY, "pretrain_epochs": 2}, proximity_loss="ranking")
+    source = GoalProximityReward(navigation_demos_25, config, torch.Generator().manual_seed(0))
+    first = int(navigation_demos_25.lengths[0])
+    assert first not in source.pair_starts.tolist() and first - 1 in source.pair_starts.tolist()  # within one demo
+    logs = source.pretrain()
+    with torch.no_grad():
+        f = source.ensemble(source.expert_states[:first + 1]).mean(0)  # the first demonstration, s_0 .. s_T
+    assert logs["proximity/pretrain_loss"] < 5 * np.log(2)  # below chance (5 members x log 2)
+    assert f[-1] > f[0]  # the goal state ranks above the start
+    result = train(config, progress=False)
+    assert "proximity/loss" in result.metrics[-1]
