@@ -68,6 +68,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "linear": {"label_kind": "linear"},  # labels 1 - (T - t) / H instead of delta^(T - t)
     "no-pretrain": {"pretrain_epochs": 0},  # no offline pretraining (Eq. 1) before Algorithm 1's loop
     "ranking": {"proximity_loss": "ranking"},  # Eq. 6 instead of regression to delta^(T - t)
+    "action-input": {"proximity_action_input": True},  # f(s, a): proximity of the state and the action taken
     "authors": {
         "max_steps": 100,  # fourrooms.py: max_steps=100 (Table 1: 50); evaluation stays at Table 1's 50
         "agent_data": "episodes",  # finished agent episodes with their final state s_T, all labelled 0
@@ -119,6 +120,7 @@ class TrainConfig:
     pretrain_epochs: int = 5
     online_update: bool = True  # Eq. 2 after every policy update; False: the offline function only (ablation)
     proximity_loss: str = "regression"  # "regression": Eqs. 1-2; "ranking": Eq. 6 (ablation, needs no delta)
+    proximity_action_input: bool = False  # f(s, a) with the expert's actions (ablation; "acted" agent data only)
     online_samples: int = 128  # expert and agent states per online update (authors' code)
     agent_buffer_size: int = 4096  # Table 3; the authors' code kept 10,000
     # Eq. 2's agent data: "acted" = every state the agent acted in, from each rollout; "episodes" =
@@ -249,6 +251,8 @@ class TrainConfig:
             raise ValueError(f"precision must be 'fp32' or 'bf16', got {self.precision!r}")
         if self.agent_data not in AGENT_DATA:
             raise ValueError(f"unknown agent_data {self.agent_data!r}; expected one of {AGENT_DATA}")
+        if self.proximity_action_input and self.agent_data != "acted":
+            raise ValueError("proximity_action_input needs agent_data='acted' (the actions of the states acted in)")
         for name, value, choices in (
             ("label_kind", self.label_kind, LABEL_KINDS), ("encoder", self.encoder, ENCODERS),
             ("proximity_encoder", self.proximity_encoder, ENCODERS), ("policy_heads", self.policy_heads, POLICY_HEADS),

@@ -50,6 +50,13 @@ def _encoder_layers(kind: str, in_channels: int, members: int) -> list[nn.Module
     ]
 
 
+def action_planes(actions: torch.Tensor, num_actions: int, like: torch.Tensor) -> torch.Tensor:
+    """One-hot ``actions`` (B,) shaped like ``like`` (B, ..., C) with ``num_actions`` channels:
+    constant planes (B, H, W, A) for grid states, a vector (B, A) for vector states."""
+    one_hot = torch.nn.functional.one_hot(actions.long(), num_actions).to(like.dtype)
+    return one_hot.reshape(len(actions), *[1] * (like.dim() - 2), num_actions).expand(*like.shape[:-1], num_actions)
+
+
 def grid_to_nchw(states: torch.Tensor) -> torch.Tensor:
     """(B, H, W, C) states -> float (B, C, H, W) in channels-last memory (a view, no copy).
 

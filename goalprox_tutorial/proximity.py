@@ -31,8 +31,9 @@ from torch import nn
 
 from goalprox_tutorial.config import PROXIMITY_HEADS, TrainConfig
 from goalprox_tutorial.demos import Demonstrations
-from goalprox_tutorial.networks import EnsembleNetwork
+from goalprox_tutorial.networks import EnsembleNetwork, action_planes
 from goalprox_tutorial.rollouts import FinishedEpisodes, RewardSource, Rollout, StateBuffer, evaluate_states
+from goalprox_tutorial.tasks import get_task
 
 
 def proximity_labels(
@@ -179,6 +180,18 @@ def pretrain_offline(
 # --- the reward source of Algorithm 1 ------------------------------------------------------------
 
 
+def with_actions(states: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor, num_actions: int) -> torch.Tensor:
+    """f(s, a)'s input for states (B, *state) and actions (B,) or (B, action_dim): grids get the
+    one-hot action as constant planes on the channel axis, vectors the action appended; where
+    ``valid`` (B,) is False (a final state: no action follows) the action part is all zeros."""
+    if actions.is_floating_point():  # continuous, clipped as executed
+        part = actions.float().clamp(-1.0, 1.0)
+        return torch.cat([states.float(), part * valid[:, None]], dim=-1)
+    part = action_planes(actions, num_actions, states)
+    mask = valid.reshape(len(valid), *[1] * (states.dim() - 1)).to(part.dtype)
+    return torch.cat([states, part * mask], dim=-1)
+
+
 class GoalProximityReward(RewardSource):
     """The paper's reward source: a goal proximity ensemble trained on Eq. 1, then Eq. 2, giving
     the reward of Eq. 5 (with ``proximity_loss="ranking"``: trained on Eq. 6 instead, the
@@ -197,13 +210,16 @@ class GoalProximityReward(RewardSource):
         states, labels = expert_states_and_labels(
             demos.without_actions(), config.delta, config.label_kind, horizon=config.max_steps
         )
+        self.num_actions = get_task(config.task).num_actions
         self.expert_states = torch.as_tensor(states)
+        if config.proximity_action_input:  # the ablation f(s, a): the expert's actions, none after s_T
+            self.expert_states = self._expert_state_actions(demos)
         self.expert_labels = torch.as_tensor(labels)
         # Eq. 6's expert pairs: index i with s_i, s_{i+1} consecutive states of one demonstration
         last = np.cumsum(np.asarray(demos.lengths) + 1) - 1  # index of each demonstration's last state
         self.pair_starts = torch.as_tensor(np.setdiff1d(np.arange(len(states) - 1), last))
         self.ensemble = ProximityEnsemble(
-            demos.state_shape, config.ensemble_size, config.proximity_encoder, config.proximity_head
+            tuple(self.expert_states.shape[1:]), config.ensemble_size, config.proximity_encoder, config.proximity_head
         )
         self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.proximity_lr, fused=True)
         self.agent_buffer = StateBuffer(config.agent_buffer_size)
@@ -222,6 +238,40 @@ class GoalProximityReward(RewardSource):
         )
         steps_per_epoch = -(-len(self.expert_states) // self.config.proximity_batch_size)
         return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
+
+    def _expert_state_actions(self, demos: Demonstrations) -> torch.Tensor:
+        if demos.actions is None:
+            raise ValueError("the action-input ablation f(s, a) needs demonstrations with actions")
+        inputs = []
+        for observations, actions in zip(demos.observations, demos.actions):
+            acts = torch.as_tensor(np.asarray(actions))
+            acts = torch.cat([acts, torch.zeros_like(acts[:1])])  # a placeholder after s_T, masked out
+            valid = torch.arange(len(acts)) < len(acts) - 1
+            inputs.append(with_actions(torch.as_tensor(observations), acts, valid, self.num_actions))
+        return torch.cat(inputs)
+
+    def _inputs(self, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
+        """f's inputs for s_t and the true s_{t+1} of every transition, (T, N, *input) each. With
+        action input: (s_t, a_t) and (s_{t+1}, a_{t+1}), a_{t+1} the action taken next in the same
+        episode; none where the episode ended or the rollout stops."""
+        states, following = rollout.states, rollout.next_states()
+        if not self.config.proximity_action_input:
+            return states, following
+        steps, envs = rollout.actions.shape[:2]
+        next_actions = torch.cat([rollout.actions[1:], torch.zeros_like(rollout.actions[:1])])
+        next_valid = ~rollout.dones.clone()
+        next_valid[-1] = False
+        acted = torch.ones(steps * envs, dtype=torch.bool)
+        now = with_actions(states.flatten(0, 1), rollout.actions.flatten(0, 1), acted, self.num_actions)
+        nxt = with_actions(following.flatten(0, 1), next_actions.flatten(0, 1), next_valid.flatten(), self.num_actions)
+        return now.reshape(steps, envs, *now.shape[1:]), nxt.reshape(steps, envs, *nxt.shape[1:])
+
+    @torch.no_grad()
+    def _score(self, inputs: torch.Tensor, chunk: int = 256) -> torch.Tensor:
+        """The ensemble on inputs (T, N, *input), in chunks: (M, T, N)."""
+        flat = inputs.flatten(0, 1)
+        scores = torch.cat([self.ensemble(flat[i : i + chunk]).float() for i in range(0, len(flat), chunk)], dim=-1)
+        return scores.reshape(len(scores), *inputs.shape[:2])
 
     def _pretrain_ranking(self) -> dict[str, float]:
         batch, losses = self.config.proximity_batch_size, []
@@ -243,7 +293,10 @@ class GoalProximityReward(RewardSource):
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
         """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}."""
-        now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N)
+        if self.config.proximity_action_input:
+            now, following = (self._score(x) for x in self._inputs(rollout))  # each (M, T, N)
+        else:  # each state scored once
+            now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N)
         unbiased = self.config.uncertainty_unbiased
         stats_now, stats_next = ensemble_stats(now, unbiased), ensemble_stats(following, unbiased)
         rewards = proximity_rewards(
@@ -263,7 +316,7 @@ class GoalProximityReward(RewardSource):
         if self.episodes is not None:
             self.agent_buffer.add(self.episodes.add(rollout, kept))  # whole finished episodes
         else:
-            self.agent_buffer.add(rollout.states[kept])  # (K, *state), time-major
+            self.agent_buffer.add(self._inputs(rollout)[0][kept])  # (K, *input), time-major
         count, batch = self.config.online_samples, self.config.proximity_batch_size
         replace = self.config.agent_sample_replacement
         if self.agent_buffer.size < (1 if replace else count):

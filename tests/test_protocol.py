@@ -196,7 +196,7 @@ def test_rollout_values_are_the_critics():
 @pytest.mark.parametrize("preset, field, value", [
     ("no-online", "online_update", False), ("no-uncertainty", "uncertainty_coef", 0.0),
     ("linear", "label_kind", "linear"), ("no-pretrain", "pretrain_epochs", 0),
-    ("ranking", "proximity_loss", "ranking"),
+    ("ranking", "proximity_loss", "ranking"), ("action-input", "proximity_action_input", True),
 ])
 def test_an_ablation_preset_changes_its_one_setting(preset, field, value):
     for task in ("navigation", "fetch_push"):
@@ -232,3 +232,42 @@ def test_the_ranking_variant_trains_on_eq6_and_ranks_later_states_higher(navigat
     assert f[-1] > f[0]  # the goal state ranks above the start
     result = train(config, progress=False)
     assert "proximity/loss" in result.metrics[-1]
+
+
+def test_the_action_input_variant_scores_states_with_the_action_taken(navigation_demos_25):
+    from goalprox_tutorial.proximity import GoalProximityReward
+    from goalprox_tutorial.tasks import make_env
+
+    config = TrainConfig(**TINY, proximity_action_input=True)
+    source = GoalProximityReward(navigation_demos_25, config, torch.Generator().manual_seed(0))
+    first = int(navigation_demos_25.lengths[0])
+    assert source.expert_states.shape[1:] == (19, 19, 8)
+    planes = source.expert_states[: first + 1, 0, 0, 4:]  # the action part at one cell
+    assert planes[:first].sum(-1).eq(1).all() and planes[first].sum() == 0  # one-hot actions; none after s_T
+    assert planes[:first].argmax(-1).tolist() == np.asarray(navigation_demos_25.actions[0]).tolist()
+    env = make_env("navigation", num_envs=4, max_steps=5)
+    obs, _ = env.reset(seed=0)
+    import gymnasium as gym
+
+    from goalprox_tutorial.rollouts import collect_rollout
+    rollout, _ = collect_rollout(env, ActorCritic((19, 19, 4), gym.spaces.Discrete(4), encoder="strided"), obs, 12)
+    now, following = source._inputs(rollout)
+    assert now.shape == following.shape == (12, 4, 19, 19, 8)
+    ended = rollout.dones
+    assert following[ended][..., 4:].sum() == 0 and following[-1][..., 4:].sum() == 0  # no next action known
+    t, n = torch.nonzero(~ended[:-1])[0]
+    assert following[t, n, 0, 0, 4:].argmax() == rollout.actions[t + 1, n]  # the action taken next
+    rewards, _ = source.rewards(rollout)
+    assert rewards.shape == (12, 4)
+    base = train(TrainConfig(**TINY), progress=False).metrics
+    changed = train(config, progress=False).metrics
+    assert changed[-1]["proximity/loss"] != base[-1]["proximity/loss"]
+    with pytest.raises(ValueError, match="agent_data='acted'"):
+        TrainConfig(**TINY, proximity_action_input=True, agent_data="episodes").validate()
+
+
+def test_the_action_input_variant_runs_on_a_vector_task():
+    config = TrainConfig.for_task("maze2d", preset="action-input", total_steps=8 * 16, num_envs=8, num_steps=16,
+                                  eval_episodes=4, pretrain_epochs=1, torch_threads=1, online_samples=64)
+    result = train(config, progress=False)
+    assert result.reward_source.expert_states.shape[1] == 6 + 2 and "proximity/loss" in result.metrics[-1]

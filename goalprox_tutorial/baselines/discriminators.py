@@ -48,18 +48,11 @@ from torch.nn.utils.parametrizations import spectral_norm
 from goalprox_tutorial.baselines.common import expert_transitions, in_chunks, stack_pairs
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations
-from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork
+from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork, action_planes
 from goalprox_tutorial.rollouts import RewardSource, Rollout
 from goalprox_tutorial.tasks import get_task
 
 USES_ACTIONS = {"gaifo-s": False, "gaifo": False, "gail": True}
-
-
-def action_planes(actions: torch.Tensor, num_actions: int, like: torch.Tensor) -> torch.Tensor:
-    """One-hot ``actions`` (B,) shaped like ``like`` (B, ..., C) with ``num_actions`` channels:
-    constant planes (B, H, W, A) for grid states, a vector (B, A) for vector states."""
-    one_hot = F.one_hot(actions.long(), num_actions).to(like.dtype)
-    return one_hot.reshape(len(actions), *[1] * (like.dim() - 2), num_actions).expand(*like.shape[:-1], num_actions)
 
 
 def discriminator_inputs(
