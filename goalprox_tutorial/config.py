@@ -69,6 +69,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "no-pretrain": {"pretrain_epochs": 0},  # no offline pretraining (Eq. 1) before Algorithm 1's loop
     "ranking": {"proximity_loss": "ranking"},  # Eq. 6 instead of regression to delta^(T - t)
     "action-input": {"proximity_action_input": True},  # f(s, a): proximity of the state and the action taken
+    "spectral-norm": {"spectral_norm": True},  # the discriminators' layers spectrally normalised (Figure 10)
     "authors": {
         "max_steps": 100,  # fourrooms.py: max_steps=100 (Table 1: 50); evaluation stays at Table 1's 50
         "agent_data": "episodes",  # finished agent episodes with their final state s_T, all labelled 0

@@ -197,6 +197,7 @@ def test_rollout_values_are_the_critics():
     ("no-online", "online_update", False), ("no-uncertainty", "uncertainty_coef", 0.0),
     ("linear", "label_kind", "linear"), ("no-pretrain", "pretrain_epochs", 0),
     ("ranking", "proximity_loss", "ranking"), ("action-input", "proximity_action_input", True),
+    ("spectral-norm", "spectral_norm", True),
 ])
 def test_an_ablation_preset_changes_its_one_setting(preset, field, value):
     for task in ("navigation", "fetch_push"):
