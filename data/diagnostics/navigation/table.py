@@ -25,16 +25,16 @@ def at(rows: list[dict[str, str]], steps: int, key: str) -> str:
     return f"{float(before[-1][key]):.3f}"
 
 
-COMMON = {"--task", "--method", "--coverage", "--seed", "--total-steps", "--torch-threads", "--out"}
+COMMON = {"--task", "--method", "--seed", "--total-steps", "--torch-threads", "--out"}
 
 
 def run_flags(command: str) -> str:
     """The flags of a train command other than the ones every run here has (task, method,
-    coverage, seed, budget, threads, output)."""
+    coverage 0.25, seed, budget, threads, output)."""
     words, kept = shlex.split(command)[4:], []  # after "python -m goalprox_tutorial train"
     while words:
         word = words.pop(0)
-        if word in COMMON:
+        if word in COMMON or (word == "--coverage" and words[0] == "0.25"):
             words.pop(0)
         elif word != "--quiet":
             kept.append(word)
