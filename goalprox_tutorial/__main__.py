@@ -170,8 +170,10 @@ def _plot(args: argparse.Namespace, argv: list[str]) -> None:
 
 
 def _summarize(args: argparse.Namespace, argv: list[str]) -> None:
-    from goalprox_tutorial.experiments import summary_markdown
+    from goalprox_tutorial.experiments import summary_markdown, summary_rows
 
+    if not summary_rows(args.task, Path(args.results)):
+        raise FileNotFoundError(f"no finished {args.task} runs under {Path(args.results) / args.task}")
     print(summary_markdown(args.task, Path(args.results)))
 
 

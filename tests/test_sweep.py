@@ -114,3 +114,8 @@ def test_a_preset_sweep_writes_the_variant(tmp_path):
 
     (run,) = sweep_runs("navigation", ["goalprox"], [0.25], [0], tmp_path, variant="authors")
     assert run.directory == tmp_path / "navigation" / "cov0.25" / "goalprox+authors" / "seed0"
+
+
+def test_summarize_of_nothing_says_so(tmp_path):
+    done = cli("summarize", "--task", "navigation", "--results", str(tmp_path))
+    assert done.returncode != 0 and "no finished navigation runs" in done.stderr
