@@ -272,3 +272,24 @@ def test_the_action_input_variant_runs_on_a_vector_task():
                                   eval_episodes=4, pretrain_epochs=1, torch_threads=1, online_samples=64)
     result = train(config, progress=False)
     assert result.reward_source.expert_states.shape[1] == 6 + 2 and "proximity/loss" in result.metrics[-1]
+
+
+def test_without_bootstrapping_a_time_out_ends_the_return_as_a_goal_does(monkeypatch):
+    # the same tiny run twice, short episodes so time-outs fall inside the rollouts
+    import goalprox_tutorial.training as training
+
+    seen = {}
+    original = training.compute_gae
+
+    def recording(rewards, values, next_values, no_bootstrap, dones, gamma, lam):
+        seen.setdefault("masks", []).append(no_bootstrap.clone())
+        seen.setdefault("dones", []).append(dones.clone())
+        return original(rewards, values, next_values, no_bootstrap, dones, gamma, lam)
+
+    monkeypatch.setattr(training, "compute_gae", recording)
+    train(TrainConfig(**{**TINY, "max_steps": 5}), progress=False)
+    bootstrapped = seen.pop("masks")
+    assert any((d & ~m).any() for m, d in zip(bootstrapped, seen["dones"]))  # time-outs are not terminal
+    seen.clear()
+    train(TrainConfig(**{**TINY, "max_steps": 5}, ppo=PPOConfig(bootstrap_truncation=False)), progress=False)
+    assert all(torch.equal(m, d) for m, d in zip(seen["masks"], seen["dones"]))  # every end is terminal
