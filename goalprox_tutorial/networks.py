@@ -7,8 +7,9 @@ NAVIGATION encoders (input: one-hot states (B, 19, 19, 4), read as channels-last
 - ``"spatial"`` (default): the authors' code — 2x2 convolutions with stride 1 and one 2x2 max-pool,
   ``CONV(2,1,16)-ReLU-MaxPool(2)-CONV(2,1,32)-ReLU-CONV(2,1,64)-ReLU`` -> 7x7x64 = 3136 features
   (19 -> 18 -> 9 (pool) -> 8 -> 7).
-  It keeps the grid's spatial resolution, which NAVIGATION needs (see ``SPEC``: a network that
-  shrinks the grid to a few cells learns several times slower even with a perfect reward).
+  It keeps the grid's spatial resolution, which NAVIGATION needs: a network that shrinks the grid
+  to a few cells learns it much more slowly, even with a perfect reward (compare ``encoder="strided"``
+  under ``--method bfs-oracle``).
 - ``"strided"``: F.2 as written, ``CONV(3,2,16)-ReLU-MaxPool(2,2)-CONV(3,2,32)-ReLU-CONV(3,2,64)``.
   As written it does not fit a 19x19 input; with padding 1 on every convolution it gives
   19 -> 10 -> 5 (pool) -> 3 -> 2, i.e. 2x2x64 = 256 features.

@@ -24,7 +24,7 @@ uses 0.45). Episodes last ``max_steps`` = 400 steps (the paper shortened maze2d-
 - Demonstrations (``terminate_on_success=True``): the episode ends when the goal is reached, so
   every demonstration ends at its goal state (as the authors cut theirs at the first success).
 
-Coverage (SPEC §2): two independent fixed permutations of the 26 free cells, the first
+Coverage (the authors' code): two independent fixed permutations of the 26 free cells, the first
 ``ceil(coverage * 26)`` of one for starts and of the other for goals (so 25% = 7 start and 7
 goal cells, nested across coverages). Agent training and evaluation always use 100%.
 
