@@ -1,5 +1,6 @@
 """The paper's baselines (Section 4, appendix F.3), as fair as the method: same demonstration
-files, budget, policy network and evaluation, and none of the baseline bugs of the authors' public code (clvrai/goal_prox_il; listed in notebook 03b).
+files, budget, policy network and evaluation, and none of the baseline bugs of the authors'
+public code (clvrai/goal_prox_il; listed in notebook 03b).
 
 - ``discriminators``  GAIfO-s D(s'), GAIfO D(s, s'), GAIL D(s, a): reward sources for
   ``training.train``, so they run with goal proximity's PPO, reward normalisation and evaluation;
