@@ -58,6 +58,18 @@ def action_planes(actions: torch.Tensor, num_actions: int, like: torch.Tensor) -
     return one_hot.reshape(len(actions), *[1] * (like.dim() - 2), num_actions).expand(*like.shape[:-1], num_actions)
 
 
+def with_actions(states: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor, num_actions: int) -> torch.Tensor:
+    """f(s, a)'s input for states (B, *state) and actions (B,) or (B, action_dim): grids get the
+    one-hot action as constant planes on the channel axis, vectors the action appended; where
+    ``valid`` (B,) is False (a final state: no action follows) the action part is all zeros."""
+    if actions.is_floating_point():  # continuous, clipped as executed
+        part = actions.float().clamp(-1.0, 1.0)
+        return torch.cat([states.float(), part * valid[:, None]], dim=-1)
+    part = action_planes(actions, num_actions, states)
+    mask = valid.reshape(len(valid), *[1] * (states.dim() - 1)).to(part.dtype)
+    return torch.cat([states, part * mask], dim=-1)
+
+
 def grid_to_nchw(states: torch.Tensor) -> torch.Tensor:
     """(B, H, W, C) states -> float (B, C, H, W) in channels-last memory (a view, no copy).
 

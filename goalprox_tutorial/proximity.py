@@ -31,7 +31,7 @@ from torch import nn
 
 from goalprox_tutorial.config import PROXIMITY_HEADS, TrainConfig
 from goalprox_tutorial.demos import Demonstrations
-from goalprox_tutorial.networks import EnsembleNetwork, action_planes
+from goalprox_tutorial.networks import EnsembleNetwork, with_actions
 from goalprox_tutorial.rollouts import FinishedEpisodes, RewardSource, Rollout, StateBuffer, evaluate_states
 from goalprox_tutorial.tasks import get_task
 
@@ -178,18 +178,6 @@ def pretrain_offline(
 
 
 # --- the reward source of Algorithm 1 ------------------------------------------------------------
-
-
-def with_actions(states: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor, num_actions: int) -> torch.Tensor:
-    """f(s, a)'s input for states (B, *state) and actions (B,) or (B, action_dim): grids get the
-    one-hot action as constant planes on the channel axis, vectors the action appended; where
-    ``valid`` (B,) is False (a final state: no action follows) the action part is all zeros."""
-    if actions.is_floating_point():  # continuous, clipped as executed
-        part = actions.float().clamp(-1.0, 1.0)
-        return torch.cat([states.float(), part * valid[:, None]], dim=-1)
-    part = action_planes(actions, num_actions, states)
-    mask = valid.reshape(len(valid), *[1] * (states.dim() - 1)).to(part.dtype)
-    return torch.cat([states, part * mask], dim=-1)
 
 
 class GoalProximityReward(RewardSource):

@@ -48,7 +48,7 @@ from torch.nn.utils.parametrizations import spectral_norm
 from goalprox_tutorial.baselines.common import expert_transitions, in_chunks, stack_pairs
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations
-from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork, action_planes
+from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork, with_actions
 from goalprox_tutorial.rollouts import RewardSource, Rollout
 from goalprox_tutorial.tasks import get_task
 
@@ -65,10 +65,8 @@ def discriminator_inputs(
     if method == "gaifo":
         return stack_pairs(states, next_states)
     if method == "gail":
-        if actions.is_floating_point():  # continuous actions (B, action_dim), next to vector states
-            # as executed: every continuous task here clips its actions to [-1, 1], as the demos are
-            return torch.cat([states.float(), actions.float().clamp(-1.0, 1.0)], dim=-1)
-        return torch.cat([states, action_planes(actions, num_actions, states)], dim=-1)
+        # one-hot planes on grids; continuous actions appended, clipped to [-1, 1] as executed
+        return with_actions(states, actions, torch.ones(len(states), dtype=torch.bool), num_actions)
     raise ValueError(f"unknown discriminator method {method!r}; expected one of {list(USES_ACTIONS)}")
 
 
