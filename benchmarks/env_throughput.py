@@ -97,17 +97,20 @@ def main(argv: list[str] | None = None) -> None:
 
     import goalprox_tutorial
 
-    print(f"machine: {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPUs "
-          f"({platform.processor() or 'unknown processor'})")
-    print(f"python {platform.python_version()}, numpy {np.__version__}, gymnasium "
-          f"{gymnasium.__version__}, minigrid {getattr(minigrid, '__version__', '?')}, "
-          f"goalprox_tutorial {goalprox_tutorial.__version__}")
+    print(
+        f"machine: {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPUs "
+        f"({platform.processor() or 'unknown processor'})"
+    )
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, gymnasium "
+        f"{gymnasium.__version__}, minigrid {getattr(minigrid, '__version__', '?')}, "
+        f"goalprox_tutorial {goalprox_tutorial.__version__}"
+    )
 
     nav = navigation_rate(args.num_envs, args.steps, args.seed)
     print(f"NAVIGATION batched ({args.num_envs} envs x {args.steps} steps): {nav:,.0f} env steps/s")
     mg = minigrid_rate(args.minigrid_steps, args.seed)
-    print(f"MiniGrid-FourRooms-v0 + FullyObsWrapper, one env ({args.minigrid_steps} steps): "
-          f"{mg:,.0f} env steps/s")
+    print(f"MiniGrid-FourRooms-v0 + FullyObsWrapper, one env ({args.minigrid_steps} steps): {mg:,.0f} env steps/s")
     ratio = nav / mg
     verdict = "met" if ratio >= GOAL_SPEEDUP else "NOT met"
     print(f"speed-up: {ratio:,.1f}x  (goal >= {GOAL_SPEEDUP:g}x: {verdict})")

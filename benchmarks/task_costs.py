@@ -77,8 +77,7 @@ def minutes_per_million(task: str, method: str, updates: int, precision: str, th
         times.append(time.perf_counter())
         return len(times) > updates + 1  # evaluation 0 (after pretraining), then one per update
 
-    config = dataclasses.replace(config, total_steps=steps_per_update * (updates + 2), eval_interval=1,
-                                 eval_episodes=1)
+    config = dataclasses.replace(config, total_steps=steps_per_update * (updates + 2), eval_interval=1, eval_episodes=1)
     train(config, progress=False, on_evaluation=on_evaluation)
     per_update = float(np.diff(times[1:]).mean())  # the first update warms up
     return per_update * 1e6 / steps_per_update / 60
@@ -94,8 +93,10 @@ def main() -> None:
     args = parser.parse_args()
     import torch
 
-    print(f"machine: {platform.platform()}, {os.cpu_count()} CPUs, torch {torch.__version__}, "
-          f"{args.threads} thread(s), {args.precision}, method {args.method}")
+    print(
+        f"machine: {platform.platform()}, {os.cpu_count()} CPUs, torch {torch.__version__}, "
+        f"{args.threads} thread(s), {args.precision}, method {args.method}"
+    )
     print("| task | batched env steps/s (32 copies) | gymnasium(-robotics), one env | minutes per 1M training steps |")
     print("|---|---|---|---|")
     for task in args.tasks.split(","):

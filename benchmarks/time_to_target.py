@@ -32,30 +32,47 @@ def main() -> None:
     args = parser.parse_args()
 
     config = TrainConfig.paper(
-        coverage=0.25, seed=args.seed, total_steps=args.max_steps, precision=args.precision,
+        coverage=0.25,
+        seed=args.seed,
+        total_steps=args.max_steps,
+        precision=args.precision,
         eval_interval=args.eval_interval,
     )
     start = time.perf_counter()
-    result = train(config, out_dir=args.out, on_evaluation=lambda row: row["goal_completion"] >= args.target,
-                   command="python " + " ".join(sys.argv))
+    result = train(
+        config,
+        out_dir=args.out,
+        on_evaluation=lambda row: row["goal_completion"] >= args.target,
+        command="python " + " ".join(sys.argv),
+    )
     wall = time.perf_counter() - start
     best = max(result.metrics, key=lambda row: row["goal_completion"])
     reached = best["goal_completion"] >= args.target
     report = {
-        "target": args.target, "reached": reached,
+        "target": args.target,
+        "reached": reached,
         "env_steps": int(best["env_steps"]) if reached else None,
         "minutes": round(best["wall_time_s"] / 60, 2) if reached else None,
-        "best_goal_completion": best["goal_completion"], "best_at_env_steps": int(best["env_steps"]),
-        "total_minutes": round(wall / 60, 2), "seed": args.seed, "precision": args.precision,
-        "torch": torch.__version__, "python": platform.python_version(), "machine": machine(),
+        "best_goal_completion": best["goal_completion"],
+        "best_at_env_steps": int(best["env_steps"]),
+        "total_minutes": round(wall / 60, 2),
+        "seed": args.seed,
+        "precision": args.precision,
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "machine": machine(),
     }
     print(json.dumps(report, indent=2))
     if reached:
-        print(f"reached {args.target:.0%} goal completion after {report['env_steps']:,} env steps, "
-              f"{report['minutes']:.1f} min (goal: <= 2M steps and <= 10 min)")
+        print(
+            f"reached {args.target:.0%} goal completion after {report['env_steps']:,} env steps, "
+            f"{report['minutes']:.1f} min (goal: <= 2M steps and <= 10 min)"
+        )
     else:
-        print(f"MISSED: best {best['goal_completion']:.1%} at {int(best['env_steps']):,} steps "
-              f"within {args.max_steps:,} steps ({wall / 60:.1f} min)")
+        print(
+            f"MISSED: best {best['goal_completion']:.1%} at {int(best['env_steps']):,} steps "
+            f"within {args.max_steps:,} steps ({wall / 60:.1f} min)"
+        )
 
 
 if __name__ == "__main__":

@@ -29,8 +29,11 @@ def measure(precision: str, updates: int) -> dict[str, float]:
     torch.manual_seed(0)
     learner = training.make_learner(config, torch.Generator().manual_seed(0))
     learner.reward_source.pretrain()
-    autocast = (torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
-                if precision == "bf16" else contextlib.nullcontext())
+    autocast = (
+        torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
+        if precision == "bf16"
+        else contextlib.nullcontext()
+    )
     times: dict[str, list[float]] = {}
 
     def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -39,13 +42,17 @@ def measure(precision: str, updates: int) -> dict[str, float]:
             out = fn(*args, **kwargs)
             times.setdefault(name, []).append(time.perf_counter() - start)
             return out
+
         return wrapper
 
     source, rollout_class = learner.reward_source, training.Rollout
     source.rewards = timed("proximity reward", source.rewards)
     source.update = timed("proximity update", source.update)
-    originals = {"collect_rollout": training.collect_rollout, "ppo_update": training.ppo_update,
-                 "next_values": rollout_class.next_values}
+    originals = {
+        "collect_rollout": training.collect_rollout,
+        "ppo_update": training.ppo_update,
+        "next_values": rollout_class.next_values,
+    }
     training.collect_rollout = timed("rollout", originals["collect_rollout"])
     training.ppo_update = timed("PPO update", originals["ppo_update"])
     rollout_class.next_values = timed("values", originals["next_values"])
@@ -72,8 +79,10 @@ def main() -> None:
         phases = measure(precision, args.updates)
         whole = phases.pop("whole")
         parts = ", ".join(f"{name} {seconds:.2f}" for name, seconds in phases.items())
-        print(f"{precision}: {whole:.2f} s per 4,096-step update ({parts}); "
-              f"{whole * 1e6 / 4096 / 60:.1f} min per 1M env steps (+ evaluation)")
+        print(
+            f"{precision}: {whole:.2f} s per 4,096-step update ({parts}); "
+            f"{whole * 1e6 / 4096 / 60:.1f} min per 1M env steps (+ evaluation)"
+        )
 
 
 if __name__ == "__main__":

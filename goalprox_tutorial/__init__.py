@@ -34,8 +34,25 @@ __version__ = "0.1.0"
 # The modules, importable from the top (gp.proximity, gp.training, ...); loaded on first use, so
 # ``import goalprox_tutorial`` stays light.
 SUBMODULES = (
-    "artifacts", "baselines", "config", "demos", "evaluation", "experiments", "experts", "exercises", "networks",
-    "plotting", "ppo", "proximity", "rendering", "rollouts", "runs", "sweeps", "tasks", "training", "widgets",
+    "artifacts",
+    "baselines",
+    "config",
+    "demos",
+    "evaluation",
+    "experiments",
+    "experts",
+    "exercises",
+    "networks",
+    "plotting",
+    "ppo",
+    "proximity",
+    "rendering",
+    "rollouts",
+    "runs",
+    "sweeps",
+    "tasks",
+    "training",
+    "widgets",
 )
 __all__ = ["TASKS", "Demonstrations", "collect_demos", "load_demos", "make_env", "make_single_env", *SUBMODULES]
 

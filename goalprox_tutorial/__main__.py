@@ -37,8 +37,20 @@ from goalprox_tutorial.tasks import TASKS
 from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train
 
 # train flags that a sweep sets for each run itself
-SWEEP_SETS = ("--task", "--method", "--coverage", "--noise", "--seed", "--total-steps", "--torch-threads", "--out",
-              "--quiet", "--demos", "--variant", "--overwrite")
+SWEEP_SETS = (
+    "--task",
+    "--method",
+    "--coverage",
+    "--noise",
+    "--seed",
+    "--total-steps",
+    "--torch-threads",
+    "--out",
+    "--quiet",
+    "--demos",
+    "--variant",
+    "--overwrite",
+)
 
 
 def _command_line(argv: list[str]) -> str:
@@ -49,8 +61,12 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
     start = time.perf_counter()
     num_demos = TASKS[args.task].num_demos if args.num_demos is None else args.num_demos
     demos = collect_demos(
-        args.task, num_demos=num_demos, seed=args.seed, coverage=args.coverage,
-        max_steps=args.max_steps, noise=args.noise,
+        args.task,
+        num_demos=num_demos,
+        seed=args.seed,
+        coverage=args.coverage,
+        max_steps=args.max_steps,
+        noise=args.noise,
     )
     directory = save_demos(demos, args.out)
     print(
@@ -72,11 +88,17 @@ def _add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, prefix: str
         default = getattr(defaults, f.name)
         flag = "--" + (prefix + f.name).replace("_", "-")
         if isinstance(default, bool):
-            parser.add_argument(flag, dest=prefix + f.name, action=argparse.BooleanOptionalAction, default=None,
-                                help=f"(NAVIGATION default: {default})")
+            parser.add_argument(
+                flag,
+                dest=prefix + f.name,
+                action=argparse.BooleanOptionalAction,
+                default=None,
+                help=f"(NAVIGATION default: {default})",
+            )
         else:
-            parser.add_argument(flag, dest=prefix + f.name, type=type(default), default=None,
-                                help=f"(NAVIGATION default: {default})")
+            parser.add_argument(
+                flag, dest=prefix + f.name, type=type(default), default=None, help=f"(NAVIGATION default: {default})"
+            )
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
@@ -84,10 +106,14 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     values: dict[str, Any] = vars(args)
     given = lambda name: values.get(name) is not None  # noqa: E731
     ppo = {f.name: values[f"ppo_{f.name}"] for f in dataclasses.fields(PPOConfig) if given(f"ppo_{f.name}")}
-    overrides = {f.name: values[f.name] for f in dataclasses.fields(TrainConfig)
-                 if f.name not in ("ppo", "task") and given(f.name)}
-    return TrainConfig.for_task(values["task"] or TrainConfig.task, ppo=ppo, preset=values.get("preset") or "",
-                                **overrides)
+    overrides = {
+        f.name: values[f.name]
+        for f in dataclasses.fields(TrainConfig)
+        if f.name not in ("ppo", "task") and given(f.name)
+    }
+    return TrainConfig.for_task(
+        values["task"] or TrainConfig.task, ppo=ppo, preset=values.get("preset") or "", **overrides
+    )
 
 
 def _train(args: argparse.Namespace, argv: list[str]) -> None:
@@ -144,8 +170,9 @@ def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
         demos = TrainConfig.for_task(args.task, **{knob: value}).demos_path()
         if not (demos / "metadata.json").is_file():
             raise FileNotFoundError(f"no demonstration set at {demos} for {knob} {value}")
-    failures = run_sweep(runs, args.total_steps, extra, args.processes, args.torch_threads,
-                         progress_every=args.progress_every)
+    failures = run_sweep(
+        runs, args.total_steps, extra, args.processes, args.torch_threads, progress_every=args.progress_every
+    )
     if failures:
         raise RuntimeError(f"{len(failures)} of {len(runs)} runs failed")
 
@@ -161,8 +188,12 @@ def _plot(args: argparse.Namespace, argv: list[str]) -> None:
     curves = load_curves(results)
     if not curves:
         raise FileNotFoundError(f"no finished runs (with a final.json) under {results}")
-    figure = plot_sweep(curves, args.key, colors={m: f"C{i}" for i, m in enumerate(METHODS)},
-                        title=f"{results.name}: {args.key.replace('_', ' ')}, mean ± std over seeds")
+    figure = plot_sweep(
+        curves,
+        args.key,
+        colors={m: f"C{i}" for i, m in enumerate(METHODS)},
+        title=f"{results.name}: {args.key.replace('_', ' ')}, mean ± std over seeds",
+    )
     buffer = io.BytesIO()
     figure.savefig(buffer, format=Path(args.out).suffix.lstrip(".") or "png", dpi=args.dpi)
     atomic_write(args.out, buffer.getvalue())
@@ -179,15 +210,20 @@ def _summarize(args: argparse.Namespace, argv: list[str]) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m goalprox_tutorial", description=__doc__,
+        prog="python -m goalprox_tutorial",
+        description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     commands = parser.add_subparsers(dest="command", required=True)
 
     demos = commands.add_parser("demos", help="collect expert demonstrations")
     demos.add_argument("--task", required=True, choices=sorted(TASKS))
-    demos.add_argument("--coverage", type=float, default=1.0,
-                       help="NAVIGATION, MAZE2D: fraction of start/goal cells the demonstrations may use, in (0, 1]")
+    demos.add_argument(
+        "--coverage",
+        type=float,
+        default=1.0,
+        help="NAVIGATION, MAZE2D: fraction of start/goal cells the demonstrations may use, in (0, 1]",
+    )
     demos.add_argument("--noise", type=float, default=1.0, help="FETCH: factor of the block and goal boxes")
     demos.add_argument("--num-demos", type=int, default=None, help="(default: the task's, Table 1)")
     demos.add_argument("--seed", type=int, default=0)
@@ -198,33 +234,50 @@ def build_parser() -> argparse.ArgumentParser:
     training = commands.add_parser("train", help="train one method (Algorithm 1 for goalprox and the discriminators)")
     _add_dataclass_flags(training, TrainConfig)
     _add_dataclass_flags(training, PPOConfig, prefix="ppo_")
-    training.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                          help="a named protocol (authors: the authors' code's settings, each also a flag) "
-                          "applied before the other flags; names the variant (results: <method>+<preset>)")
+    training.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default=None,
+        help="a named protocol (authors: the authors' code's settings, each also a flag) "
+        "applied before the other flags; names the variant (results: <method>+<preset>)",
+    )
     training.add_argument("--out", required=True, help="directory for metrics.csv, config.json, final.json")
     training.add_argument("--quiet", action="store_true", help="no progress bar")
-    training.add_argument("--overwrite", action="store_true",
-                          help="replace a finished run in --out (written beside it, swapped in at the end)")
+    training.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a finished run in --out (written beside it, swapped in at the end)",
+    )
     training.set_defaults(run=_train)
 
     sweep = commands.add_parser(
-        "sweep", allow_abbrev=False,  # so a passed-on --seed is never read as --seeds
+        "sweep",
+        allow_abbrev=False,  # so a passed-on --seed is never read as --seeds
         help="train every method x coverage x seed in parallel processes; other flags go to every run",
     )
     sweep.add_argument("--task", default="navigation", choices=sorted(TASKS))
     sweep.add_argument("--methods", type=_comma_list(str), required=True, help=f"comma-separated, of {list(METHODS)}")
-    sweep.add_argument("--coverages", type=_comma_list(float), default=None,
-                       help="NAVIGATION, MAZE2D (default: 1.0,0.75,0.5,0.25)")
+    sweep.add_argument(
+        "--coverages", type=_comma_list(float), default=None, help="NAVIGATION, MAZE2D (default: 1.0,0.75,0.5,0.25)"
+    )
     sweep.add_argument("--noises", type=_comma_list(float), default=None, help="FETCH (default: 1.0,1.25,1.75,2.0)")
     sweep.add_argument("--seeds", type=_comma_list(int), default=[0, 1, 2])
-    sweep.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                       help="run every method with this preset, as the variant <method>+<preset>")
+    sweep.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default=None,
+        help="run every method with this preset, as the variant <method>+<preset>",
+    )
     sweep.add_argument("--total-steps", type=int, default=TrainConfig().total_steps)
     sweep.add_argument("--out", default=str(RESULTS_ROOT), help="results root (default: data/results)")
     sweep.add_argument("--processes", type=int, default=None, help="runs at a time (default: one per CPU core)")
     sweep.add_argument("--torch-threads", type=int, default=1, help="threads per run (default: 1)")
-    sweep.add_argument("--progress-every", type=float, default=60.0,
-                       help="seconds between lines on the running runs' latest step and goal completion")
+    sweep.add_argument(
+        "--progress-every",
+        type=float,
+        default=60.0,
+        help="seconds between lines on the running runs' latest step and goal completion",
+    )
     sweep.set_defaults(run=_sweep)
 
     plot = commands.add_parser("plot", help="curves of a sweep: one panel per setting, mean ± std over seeds")

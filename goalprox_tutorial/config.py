@@ -41,11 +41,17 @@ SEED_LIMIT = 2**31 // 10_000  # a run resets its environments with seed * 10_000
 # measured on FETCH PUSH 1.75x, seed 0, goalprox with 3e-4 reached 0.06 at 164k steps and then
 # collapsed to 0.000 at 1M; with 1e-3 it reached 0.88 at 328k (data/diagnostics/fetch_push/).
 _CONTINUOUS = {
-    "normalize_obs": True, "proximity_batch_size": 128, "online_samples": 4096, "discriminator_batch_size": 128,
+    "normalize_obs": True,
+    "proximity_batch_size": 128,
+    "online_samples": 4096,
+    "discriminator_batch_size": 128,
     "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
 }
 _FETCH = {
-    **_CONTINUOUS, "noise": 1.75, "uncertainty_coef": 0.001, "eval_interval": 20,
+    **_CONTINUOUS,
+    "noise": 1.75,
+    "uncertainty_coef": 0.001,
+    "eval_interval": 20,
     "ppo": {**_CONTINUOUS["ppo"], "learning_rate": 1e-3},
 }
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -173,9 +179,7 @@ class TrainConfig:
         return cls(**overrides)
 
     @classmethod
-    def for_task(
-        cls, task: str, ppo: dict[str, Any] | None = None, preset: str = "", **overrides: Any
-    ) -> TrainConfig:
+    def for_task(cls, task: str, ppo: dict[str, Any] | None = None, preset: str = "", **overrides: Any) -> TrainConfig:
         """Tables 2-3 for ``task`` (its episode length, ``TASK_DEFAULTS`` over the NAVIGATION
         defaults), then a ``preset`` of ``PRESETS`` (which names the variant), then ``overrides``;
         ``ppo`` overrides single PPO fields."""
@@ -187,7 +191,11 @@ class TrainConfig:
         chosen = PRESETS.get(preset, {})
         task_settings = TASK_DEFAULTS.get(task, {})
         settings = {
-            "max_steps": spec.default_max_steps, **task_settings, **chosen, "variant": preset, **overrides,
+            "max_steps": spec.default_max_steps,
+            **task_settings,
+            **chosen,
+            "variant": preset,
+            **overrides,
         }
         settings.pop("ppo", None)
         ppo_settings = {**task_settings.get("ppo", {}), **chosen.get("ppo", {}), **(ppo or {})}
@@ -255,8 +263,10 @@ class TrainConfig:
         if self.proximity_action_input and self.agent_data != "acted":
             raise ValueError("proximity_action_input needs agent_data='acted' (the actions of the states acted in)")
         for name, value, choices in (
-            ("label_kind", self.label_kind, LABEL_KINDS), ("encoder", self.encoder, ENCODERS),
-            ("proximity_encoder", self.proximity_encoder, ENCODERS), ("policy_heads", self.policy_heads, POLICY_HEADS),
+            ("label_kind", self.label_kind, LABEL_KINDS),
+            ("encoder", self.encoder, ENCODERS),
+            ("proximity_encoder", self.proximity_encoder, ENCODERS),
+            ("policy_heads", self.policy_heads, POLICY_HEADS),
             ("proximity_head", self.proximity_head, PROXIMITY_HEADS),
             ("proximity_loss", self.proximity_loss, PROXIMITY_LOSSES),
             ("ppo.advantage_scope", ppo.advantage_scope, ADVANTAGE_SCOPES),
@@ -271,10 +281,24 @@ class TrainConfig:
                 if isinstance(f.default, bool) and not isinstance(getattr(config, f.name), bool):
                     raise ValueError(f"{prefix}{f.name} must be True or False, got {getattr(config, f.name)!r}")
         for name in (
-            "total_steps", "max_steps", "num_envs", "num_steps", "ensemble_size", "proximity_batch_size",
-            "online_samples", "agent_buffer_size", "discriminator_batch_size", "bc_batch_size", "bc_patience",
-            "bc_max_epochs", "bco_pre_steps", "bco_inverse_batch_size", "sqil_batch_size", "sqil_buffer_size",
-            "eval_interval", "eval_episodes",
+            "total_steps",
+            "max_steps",
+            "num_envs",
+            "num_steps",
+            "ensemble_size",
+            "proximity_batch_size",
+            "online_samples",
+            "agent_buffer_size",
+            "discriminator_batch_size",
+            "bc_batch_size",
+            "bc_patience",
+            "bc_max_epochs",
+            "bco_pre_steps",
+            "bco_inverse_batch_size",
+            "sqil_batch_size",
+            "sqil_buffer_size",
+            "eval_interval",
+            "eval_episodes",
         ):
             _check_int(name, getattr(self, name), 1)
         _check_int("ppo.epochs", ppo.epochs, 1)

@@ -98,7 +98,8 @@ def _expert(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray], np.n
         return (lambda obs: bfs_expert_actions(distances, env.agent, rng)), {"expert": "bfs_shortest_path"}
     if task == "maze2d":
         return (lambda obs: maze_expert_actions(obs, MAZE_EXPERT_NOISE, rng)), {
-            "expert": "cell_shortest_path_pd_waypoints", "expert_noise": MAZE_EXPERT_NOISE,
+            "expert": "cell_shortest_path_pd_waypoints",
+            "expert_noise": MAZE_EXPERT_NOISE,
         }
     if task == "fetch_push":
         return fetch_push_expert_actions, {"expert": "scripted_push_from_behind"}
@@ -130,8 +131,11 @@ def _first_episodes(
         finished |= done
     stacked_obs = np.stack(observations, axis=1)  # (N, max T + 1, *state_shape)
     stacked_actions = np.stack(actions, axis=1)
-    return ([stacked_obs[i, : lengths[i] + 1] for i in range(n)],
-            [stacked_actions[i, : lengths[i]] for i in range(n)], succeeded)
+    return (
+        [stacked_obs[i, : lengths[i] + 1] for i in range(n)],
+        [stacked_actions[i, : lengths[i]] for i in range(n)],
+        succeeded,
+    )
 
 
 def collect_demos(
@@ -251,9 +255,7 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
     hint = "make one with: python -m goalprox_tutorial demos --task ... --out DIR"
     for name in (METADATA_FILE, ARRAYS_FILE):
         if not (directory / name).is_file():
-            raise FileNotFoundError(
-                f"no demonstration set at {directory}: expected {directory / name} ({hint})"
-            )
+            raise FileNotFoundError(f"no demonstration set at {directory}: expected {directory / name} ({hint})")
     try:
         metadata = json.loads((directory / METADATA_FILE).read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as error:
@@ -264,9 +266,7 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
     if missing:
         raise DemoFileError(f"{directory / METADATA_FILE} lacks {missing}")
     if task is not None and metadata["task"] != task:
-        raise DemoFileError(
-            f"{directory} holds demonstrations for task {metadata['task']!r}, expected {task!r}"
-        )
+        raise DemoFileError(f"{directory} holds demonstrations for task {metadata['task']!r}, expected {task!r}")
     try:
         spec = get_task(metadata["task"])
     except ValueError as error:

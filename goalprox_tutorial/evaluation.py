@@ -35,8 +35,12 @@ def eval_seeds(count: int = DEFAULT_EVAL_EPISODES) -> np.ndarray:
 
 @torch.no_grad()
 def goal_completion(
-    model: Policy, task: str, env_params: dict[str, Any], episodes: int = DEFAULT_EVAL_EPISODES,
-    deterministic: bool = False, seed: int = 0,
+    model: Policy,
+    task: str,
+    env_params: dict[str, Any],
+    episodes: int = DEFAULT_EVAL_EPISODES,
+    deterministic: bool = False,
+    seed: int = 0,
 ) -> float:
     """Fraction of the ``episodes`` evaluation episodes in which the policy reaches its goal.
 

@@ -18,9 +18,7 @@ from goalprox_tutorial.tasks.navigation import (
 
 
 def _random_layouts(count: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    doors, agent, goal = sample_layouts(
-        np.full(count, seed), np.arange(count), np.arange(len(ROOM_CELLS))
-    )
+    doors, agent, goal = sample_layouts(np.full(count, seed), np.arange(count), np.arange(len(ROOM_CELLS)))
     return walls_from_doors(doors), agent, goal
 
 

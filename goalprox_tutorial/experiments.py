@@ -85,17 +85,24 @@ def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:
         completion = np.array([f["goal_completion"] for f in finals])
         train_completion = [f.get("train_goal_completion") for f in finals]
         train_completion = np.array(train_completion) if None not in train_completion else None
-        rows.append({
-            "setting": setting, "method": method, "seeds": [f["seed"] for f in finals],
-            "goal_completion_mean": float(completion.mean()), "goal_completion_std": float(completion.std()),
-            "goal_completion_deterministic_mean": float(np.mean([f["goal_completion_deterministic"] for f in finals])),
-            # the authors' measure: success over the last 100 training episodes (None where not logged)
-            "train_goal_completion_mean": None if train_completion is None else float(train_completion.mean()),
-            "train_goal_completion_std": None if train_completion is None else float(train_completion.std()),
-            "env_steps": int(np.mean([f["env_steps"] for f in finals])),
-            "steps_to_95": [f["steps_to_95"] for f in finals],
-            "wall_minutes": [round(f["wall_time_s"] / 60, 1) for f in finals],
-        })
+        rows.append(
+            {
+                "setting": setting,
+                "method": method,
+                "seeds": [f["seed"] for f in finals],
+                "goal_completion_mean": float(completion.mean()),
+                "goal_completion_std": float(completion.std()),
+                "goal_completion_deterministic_mean": float(
+                    np.mean([f["goal_completion_deterministic"] for f in finals])
+                ),
+                # the authors' measure: success over the last 100 training episodes (None where not logged)
+                "train_goal_completion_mean": None if train_completion is None else float(train_completion.mean()),
+                "train_goal_completion_std": None if train_completion is None else float(train_completion.std()),
+                "env_steps": int(np.mean([f["env_steps"] for f in finals])),
+                "steps_to_95": [f["steps_to_95"] for f in finals],
+                "wall_minutes": [round(f["wall_time_s"] / 60, 1) for f in finals],
+            }
+        )
     return rows
 
 
@@ -108,8 +115,11 @@ def summary_markdown(task: str, root: Path = RESULTS_ROOT) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in summary_rows(task, root):
-        train = ("-" if row["train_goal_completion_mean"] is None
-                 else f"{row['train_goal_completion_mean']:.3f} ± {row['train_goal_completion_std']:.3f}")
+        train = (
+            "-"
+            if row["train_goal_completion_mean"] is None
+            else f"{row['train_goal_completion_mean']:.3f} ± {row['train_goal_completion_std']:.3f}"
+        )
         lines.append(
             f"| {row['setting']} | {row['method']} | {','.join(map(str, row['seeds']))} | "
             f"{row['goal_completion_mean']:.3f} ± {row['goal_completion_std']:.3f} | "
@@ -137,8 +147,10 @@ def load_curves(task_dir: Path) -> dict[str, dict[str, list[list[dict[str, float
     task_dir = Path(task_dir)
     curves: dict[str, dict[str, list[list[dict[str, float]]]]] = {}
     for setting_dir in sorted((d for d in task_dir.glob("*") if d.is_dir()), key=lambda d: _setting_order(d.name)):
-        methods = sorted((d.name for d in setting_dir.glob("*") if d.is_dir()),
-                         key=lambda m: (METHODS.index(m) if m in METHODS else len(METHODS), m))
+        methods = sorted(
+            (d.name for d in setting_dir.glob("*") if d.is_dir()),
+            key=lambda m: (METHODS.index(m) if m in METHODS else len(METHODS), m),
+        )
         runs = {m: finished_runs(task_dir.name, setting_dir.name, m, task_dir.parent) for m in methods}
         if any(runs.values()):
             curves[setting_dir.name] = {m: [read_metrics(r) for r in found] for m, found in runs.items() if found}

@@ -53,9 +53,7 @@ def shortest_distances(walls: np.ndarray, goal: np.ndarray) -> np.ndarray:
     return distances
 
 
-def bfs_expert_actions(
-    distances: np.ndarray, agent: np.ndarray, rng: np.random.Generator | None = None
-) -> np.ndarray:
+def bfs_expert_actions(distances: np.ndarray, agent: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
     """Shortest-path actions (N,) for agents (N, 2), given ``shortest_distances`` maps (N, H, W).
 
     Every action whose next cell is one move closer to the goal is optimal; ties are broken at
@@ -111,9 +109,7 @@ MAZE_NEXT_CELLS = maze_next_cells()
 MAZE_GAINS = (10.0, 1.0)  # PD gains (p, d) of D4RL's waypoint controller
 
 
-def maze_expert_actions(
-    states: np.ndarray, noise: float = 0.0, rng: np.random.Generator | None = None
-) -> np.ndarray:
+def maze_expert_actions(states: np.ndarray, noise: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
     """Waypoint actions (N, 2) in [-1, 1] for MAZE2D states (N, 6).
 
     The target is the centre of the next cell on a shortest path to the goal's cell, or the goal
@@ -127,8 +123,9 @@ def maze_expert_actions(
     if (here < 0).any() or (goal_cell < 0).any():
         raise ValueError("a position or goal lies outside the free cells of the maze")
     nxt = MAZE_NEXT_CELLS[goal_cell, here]
-    target = np.where((nxt == goal_cell)[:, None] & (here == goal_cell)[:, None], goal,
-                      maze2d.cell_centres(maze2d.FREE_CELLS[nxt]))
+    target = np.where(
+        (nxt == goal_cell)[:, None] & (here == goal_cell)[:, None], goal, maze2d.cell_centres(maze2d.FREE_CELLS[nxt])
+    )
     p, d = MAZE_GAINS
     actions = p * (target - position) - d * velocity
     if noise > 0:

@@ -117,7 +117,11 @@ class EnsembleMLP(nn.Module):
     for every hidden layer, or a tuple of one per hidden layer."""
 
     def __init__(
-        self, members: int, in_features: int, hidden: tuple[int, ...], out_features: int,
+        self,
+        members: int,
+        in_features: int,
+        hidden: tuple[int, ...],
+        out_features: int,
         activation: Activation = nn.Tanh,
     ) -> None:
         super().__init__()
@@ -143,8 +147,12 @@ class EnsembleNetwork(nn.Module):
     """
 
     def __init__(
-        self, state_shape: tuple[int, ...], members: int = 1, hidden: tuple[int, ...] = (64,),
-        encoder: str = "spatial", activation: Activation = nn.ReLU,
+        self,
+        state_shape: tuple[int, ...],
+        members: int = 1,
+        hidden: tuple[int, ...] = (64,),
+        encoder: str = "spatial",
+        activation: Activation = nn.ReLU,
     ) -> None:
         super().__init__()
         self.members = members

@@ -50,7 +50,7 @@ def plot_demo_paths(
     """
     ax = _axes(ax)
     first = demos.observations[indices[0]][0]
-    ax.imshow(np.where(first[..., WALL:WALL + 1] == 1, 90, 250).repeat(3, -1).astype(np.uint8))
+    ax.imshow(np.where(first[..., WALL : WALL + 1] == 1, 90, 250).repeat(3, -1).astype(np.uint8))
     colours = plt.cm.viridis(np.linspace(0, 1, len(indices)))
     for colour, i in zip(colours, indices):
         path = agent_cells(demos.observations[i])  # (T + 1, 2) as (row, col)
@@ -80,9 +80,15 @@ def plot_coverage(
 
 
 def plot_grid_values(
-    values: np.ndarray, cells: np.ndarray, walls: np.ndarray, goal: np.ndarray | None = None,
-    ax: Axes | None = None, title: str | None = None, cmap: str = "viridis",
-    vmin: float | None = None, vmax: float | None = None,
+    values: np.ndarray,
+    cells: np.ndarray,
+    walls: np.ndarray,
+    goal: np.ndarray | None = None,
+    ax: Axes | None = None,
+    title: str | None = None,
+    cmap: str = "viridis",
+    vmin: float | None = None,
+    vmax: float | None = None,
 ) -> Axes:
     """Heatmap of ``values`` (K,) at grid ``cells`` (K, 2), walls (19, 19) in grey, goal as a star."""
     ax = _axes(ax)
@@ -98,8 +104,11 @@ def plot_grid_values(
 
 
 def plot_curves(
-    runs: dict[str, list[list[dict[str, float]]]], key: str = "goal_completion", ax: Axes | None = None,
-    title: str | None = None, colors: dict[str, str] | None = None,
+    runs: dict[str, list[list[dict[str, float]]]],
+    key: str = "goal_completion",
+    ax: Axes | None = None,
+    title: str | None = None,
+    colors: dict[str, str] | None = None,
 ) -> Axes:
     """``key`` against environment steps; ``runs`` maps a label to a list of runs' metric rows
     (each run a list of dicts). Several runs under one label are drawn as mean +- std. A label
@@ -133,7 +142,9 @@ def plot_curves(
 
 
 def plot_maze(
-    coverage: float | None = None, demos: Demonstrations | None = None, ax: Axes | None = None,
+    coverage: float | None = None,
+    demos: Demonstrations | None = None,
+    ax: Axes | None = None,
     title: str | None = None,
 ) -> Axes:
     """The MAZE2D maze (walls dark) in world coordinates; with ``coverage`` its start cells (blue
@@ -148,13 +159,19 @@ def plot_maze(
         ax.scatter(starts[:, 0] - 0.15, starts[:, 1], marker="s", s=60, color="tab:blue", label="start cells")
         ax.scatter(goals[:, 0] + 0.15, goals[:, 1], marker="o", s=60, color="tab:red", label="goal cells")
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=2, fontsize=7, frameon=False)
-    for states in ([] if demos is None else demos.observations):
+    for states in [] if demos is None else demos.observations:
         ax.plot(states[:, 0], states[:, 1], lw=0.8, alpha=0.6)
         ax.plot(*states[-1, 4:6], "k*", ms=5)
     ax.set_xticks([])
     ax.set_yticks([])
-    ax.set_title(title or ("MAZE2D" if coverage is None else
-                           f"coverage {coverage:.0%}: {len(maze2d.coverage_cells(coverage)[0])} start and goal cells"))
+    ax.set_title(
+        title
+        or (
+            "MAZE2D"
+            if coverage is None
+            else f"coverage {coverage:.0%}: {len(maze2d.coverage_cells(coverage)[0])} start and goal cells"
+        )
+    )
     return ax
 
 
@@ -182,8 +199,10 @@ def setting_title(setting: str) -> str:
 
 
 def plot_sweep(
-    curves: dict[str, dict[str, list[list[dict[str, float]]]]], key: str = "goal_completion",
-    colors: dict[str, str] | None = None, title: str | None = None,
+    curves: dict[str, dict[str, list[list[dict[str, float]]]]],
+    key: str = "goal_completion",
+    colors: dict[str, str] | None = None,
+    title: str | None = None,
 ) -> Figure:
     """One panel per setting (``curves[setting][method]``: runs' metric rows, as
     ``experiments.load_curves`` reads them), mean +- std across seeds, one colour per method in

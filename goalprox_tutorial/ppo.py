@@ -125,8 +125,13 @@ class ActorCritic(nn.Module):
     """
 
     def __init__(
-        self, state_shape: tuple[int, ...], action_space: gym.Space, encoder: str = "spatial",
-        shared_encoder: bool = True, normalize_obs: bool = False, heads: str = "paper",
+        self,
+        state_shape: tuple[int, ...],
+        action_space: gym.Space,
+        encoder: str = "spatial",
+        shared_encoder: bool = True,
+        normalize_obs: bool = False,
+        heads: str = "paper",
     ) -> None:
         super().__init__()
         if heads not in POLICY_HEADS:
@@ -137,6 +142,7 @@ class ActorCritic(nn.Module):
         self.obs_rms = RunningMeanStd(state_shape)
         self.grid = len(state_shape) == 3
         if self.grid:
+
             def make_encoder() -> nn.Module:
                 return _GridFeatures(state_shape, encoder, hidden=64 if heads == "code" else 0)
 
@@ -201,9 +207,7 @@ class ActorCritic(nn.Module):
         log_prob = dist.log_prob(actions)
         return log_prob if self.discrete else log_prob.sum(-1)
 
-    def evaluate(
-        self, states: torch.Tensor, actions: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def evaluate(self, states: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """log pi(a|s), entropy and V(s) for a minibatch, each (B,)."""
         actor_features = self._features(states, critic=False)
         shared = self.grid and self.critic_encoder is self.actor_encoder
@@ -215,8 +219,13 @@ class ActorCritic(nn.Module):
 
 
 def compute_gae(
-    rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
-    terminated: torch.Tensor, dones: torch.Tensor, gamma: float, gae_lambda: float,
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    next_values: torch.Tensor,
+    terminated: torch.Tensor,
+    dones: torch.Tensor,
+    gamma: float,
+    gae_lambda: float,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Generalised advantage estimates and returns, all arrays (T, N).
 
@@ -236,8 +245,11 @@ def compute_gae(
 
 
 def _minibatch_loss(
-    model: ActorCritic, batch: dict[str, torch.Tensor], idx: torch.Tensor,
-    advantages: torch.Tensor, config: PPOConfig,
+    model: ActorCritic,
+    batch: dict[str, torch.Tensor],
+    idx: torch.Tensor,
+    advantages: torch.Tensor,
+    config: PPOConfig,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The PPO loss on the samples ``idx`` (summed, not averaged) and its parts (summed)."""
     log_probs, entropy, values = model.evaluate(batch["states"][idx], batch["actions"][idx])
@@ -254,7 +266,9 @@ def _minibatch_loss(
     loss = policy_loss + config.value_coef * value_loss - config.entropy_coef * entropy
     with torch.no_grad():
         parts = {
-            "policy": policy_loss.sum(), "value": value_loss.sum(), "entropy": entropy.sum(),
+            "policy": policy_loss.sum(),
+            "value": value_loss.sum(),
+            "entropy": entropy.sum(),
             "approx_kl": ((ratio - 1) - log_ratio).sum(),
             "clip_fraction": ((ratio - 1).abs() > config.clip_coef).float().sum(),
         }
@@ -262,8 +276,12 @@ def _minibatch_loss(
 
 
 def ppo_update(
-    model: ActorCritic, optimizer: torch.optim.Optimizer, batch: dict[str, torch.Tensor],
-    config: PPOConfig, generator: torch.Generator, microbatch: int = 256,
+    model: ActorCritic,
+    optimizer: torch.optim.Optimizer,
+    batch: dict[str, torch.Tensor],
+    config: PPOConfig,
+    generator: torch.Generator,
+    microbatch: int = 256,
 ) -> dict[str, float]:
     """``config.epochs`` passes of minibatch PPO over ``batch`` (flat tensors: states, actions,
     log_probs, advantages, returns, values). Returns mean losses, keyed ``losses/...``, with the

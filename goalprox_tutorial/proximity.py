@@ -36,9 +36,7 @@ from goalprox_tutorial.rollouts import FinishedEpisodes, RewardSource, Rollout, 
 from goalprox_tutorial.tasks import get_task
 
 
-def proximity_labels(
-    length: int, delta: float = 0.95, kind: str = "exp", horizon: int | None = None
-) -> np.ndarray:
+def proximity_labels(length: int, delta: float = 0.95, kind: str = "exp", horizon: int | None = None) -> np.ndarray:
     """Proximity labels of the T + 1 states of a trajectory with ``length`` = T transitions.
 
     Returns float32 (T + 1,), the final (goal) state labelled 1.0. ``kind="exp"``:
@@ -121,9 +119,7 @@ def ranking_loss_within(earlier: torch.Tensor, later: torch.Tensor) -> torch.Ten
     return F.softplus(earlier - later).mean(dim=1).sum()
 
 
-def ranking_loss(
-    earlier: torch.Tensor, later: torch.Tensor, expert: torch.Tensor, agent: torch.Tensor
-) -> torch.Tensor:
+def ranking_loss(earlier: torch.Tensor, later: torch.Tensor, expert: torch.Tensor, agent: torch.Tensor) -> torch.Tensor:
     """Eq. 6: cross-entropy ranking later expert states above earlier ones (``earlier``, ``later``:
     predictions (M, B) on pairs from the same trajectory) and expert states above agent states
     (``expert``, ``agent``: (M, B)). Needs no delta."""
@@ -131,7 +127,10 @@ def ranking_loss(
 
 
 def proximity_rewards(
-    mean_now: torch.Tensor, mean_next: torch.Tensor, std_next: torch.Tensor, uncertainty_coef: float,
+    mean_now: torch.Tensor,
+    mean_next: torch.Tensor,
+    std_next: torch.Tensor,
+    uncertainty_coef: float,
     clip: bool = True,
 ) -> torch.Tensor:
     """Eq. 5: clip(fbar(s'), 0, 1) - clip(fbar(s), 0, 1) - lambda * U(s'); any matching shapes.
@@ -159,8 +158,13 @@ def ensemble_stats(predictions: torch.Tensor, unbiased: bool = False) -> Ensembl
 
 
 def pretrain_offline(
-    ensemble: ProximityEnsemble, optimizer: torch.optim.Optimizer, states: torch.Tensor,
-    labels: torch.Tensor, epochs: int, batch_size: int, generator: torch.Generator,
+    ensemble: ProximityEnsemble,
+    optimizer: torch.optim.Optimizer,
+    states: torch.Tensor,
+    labels: torch.Tensor,
+    epochs: int,
+    batch_size: int,
+    generator: torch.Generator,
 ) -> list[float]:
     """Offline pretraining (Algorithm 1, first stage): Eq. 1 for ``epochs`` passes over the
     expert ``states`` (N, *state) with their ``labels`` (N,). Returns the loss of every step."""
@@ -221,8 +225,13 @@ class GoalProximityReward(RewardSource):
         if self.config.proximity_loss == "ranking":
             return self._pretrain_ranking()
         losses = pretrain_offline(
-            self.ensemble, self.optimizer, self.expert_states, self.expert_labels,
-            self.config.pretrain_epochs, self.config.proximity_batch_size, self.generator,
+            self.ensemble,
+            self.optimizer,
+            self.expert_states,
+            self.expert_labels,
+            self.config.pretrain_epochs,
+            self.config.proximity_batch_size,
+            self.generator,
         )
         steps_per_epoch = -(-len(self.expert_states) // self.config.proximity_batch_size)
         return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
@@ -267,8 +276,9 @@ class GoalProximityReward(RewardSource):
             order = self.pair_starts[torch.randperm(len(self.pair_starts), generator=self.generator)]
             for start in range(0, len(order), batch):
                 i = order[start : start + batch]
-                loss = ranking_loss_within(self.ensemble(self.expert_states[i]).float(),
-                                           self.ensemble(self.expert_states[i + 1]).float())
+                loss = ranking_loss_within(
+                    self.ensemble(self.expert_states[i]).float(), self.ensemble(self.expert_states[i + 1]).float()
+                )
                 self._step(loss)
                 losses.append(loss.item())
         steps_per_epoch = -(-len(self.pair_starts) // batch)
@@ -337,5 +347,3 @@ class GoalProximityReward(RewardSource):
 
     def state_dict(self) -> dict[str, Any]:
         return {"ensemble": self.ensemble.state_dict()}
-
-

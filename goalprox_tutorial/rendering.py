@@ -29,8 +29,10 @@ def rendering_problem() -> str | None:
             renderer.update_scene(mujoco.MjData(model))
             renderer.render()
     except Exception as error:  # no GL library, no display, ...
-        return (f"MuJoCo cannot render with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
-                f"({type(error).__name__}: {error}); on Debian/Ubuntu: apt-get install -y libosmesa6")
+        return (
+            f"MuJoCo cannot render with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
+            f"({type(error).__name__}: {error}); on Debian/Ubuntu: apt-get install -y libosmesa6"
+        )
     return None
 
 

@@ -229,4 +229,3 @@ class FinishedEpisodes:
         if not released:
             return rollout.states[:0, 0]
         return torch.cat(released)
-

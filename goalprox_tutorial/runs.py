@@ -43,7 +43,6 @@ def write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
     atomic_write(path, buffer.getvalue())
 
 
-
 @dataclass
 class Run:
     """A run in progress (made by ``start_run``): its config, output directory (or None),
@@ -95,7 +94,9 @@ class Run:
 
 
 def start_run(
-    config: TrainConfig, out_dir: str | os.PathLike | None, command: str,
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None,
+    command: str,
     on_evaluation: Callable[[dict[str, float]], bool | None] | None,
 ) -> Run:
     """Validate, set threads, seed, pick the precision and take the provenance of a run; write
@@ -107,7 +108,8 @@ def start_run(
     # cached bfloat16 copy would silently keep the old weights.
     autocast = (
         torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
-        if config.precision == "bf16" else contextlib.nullcontext()
+        if config.precision == "bf16"
+        else contextlib.nullcontext()
     )
     out = Path(out_dir) if out_dir is not None else None
     started = provenance(command)  # commit and date as the run starts
@@ -118,8 +120,14 @@ def start_run(
         # final.json records it: a final.json belongs to this config.json (sweeps.run_is_finished)
         started["config_sha256"] = hashlib.sha256(config_text.encode()).hexdigest()
     return Run(
-        config, out, autocast, torch.Generator().manual_seed(config.seed), started, time.perf_counter(),
-        on_evaluation, [],
+        config,
+        out,
+        autocast,
+        torch.Generator().manual_seed(config.seed),
+        started,
+        time.perf_counter(),
+        on_evaluation,
+        [],
     )
 
 
@@ -135,7 +143,6 @@ def load_training_demos(config: TrainConfig) -> Demonstrations:
             f"{demos.metadata['params'].get(knob)}, expected {expected}"
         )
     return demos
-
 
 
 def steps_to_reach(metrics: list[dict[str, float]], target: float) -> int | None:
@@ -163,4 +170,3 @@ def final_summary(result: TrainResult, started: dict[str, Any]) -> dict[str, Any
         **started,
         "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
-

@@ -63,8 +63,11 @@ class RunLock:
         """Take the lock; False if a live process (or another host) holds it. A lock of a dead
         process on this host is stale and taken over."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        me = {"pid": os.getpid(), "host": socket.gethostname(),
-              "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+        me = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        }
         for _ in range(2):
             try:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
@@ -111,9 +114,26 @@ class SweepRun:
     def command(self, total_steps: int, torch_threads: int, extra_args: list[str]) -> list[str]:
         """The ``train`` command line of this run; ``extra_args`` are passed on unchanged."""
         return [
-            sys.executable, "-m", "goalprox_tutorial", "train", "--task", self.task, "--method", self.method,
-            f"--{self.knob}", str(self.value), "--seed", str(self.seed), "--total-steps", str(total_steps),
-            "--torch-threads", str(torch_threads), "--quiet", "--out", str(self.directory), *extra_args,
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "train",
+            "--task",
+            self.task,
+            "--method",
+            self.method,
+            f"--{self.knob}",
+            str(self.value),
+            "--seed",
+            str(self.seed),
+            "--total-steps",
+            str(total_steps),
+            "--torch-threads",
+            str(torch_threads),
+            "--quiet",
+            "--out",
+            str(self.directory),
+            *extra_args,
         ]
 
     def latest(self) -> str:
@@ -127,7 +147,11 @@ class SweepRun:
 
 
 def sweep_runs(
-    task: str, methods: list[str], values: list[float], seeds: list[int], root: Path = RESULTS_ROOT,
+    task: str,
+    methods: list[str],
+    values: list[float],
+    seeds: list[int],
+    root: Path = RESULTS_ROOT,
     variant: str = "",
 ) -> list[SweepRun]:
     """Every (method, setting, seed) of a sweep, seed by seed (so a partial sweep has whole seeds);
@@ -140,9 +164,17 @@ def sweep_runs(
         raise ValueError(f"unknown method(s) {unknown}; expected some of {list(METHODS)}")
     knob = get_task(task).knob
     return [
-        SweepRun(task, method, knob, float(value), seed,
-                 run_dir(task, setting_name(knob, value), f"{method}+{variant}" if variant else method, seed, root))
-        for seed in seeds for value in values for method in methods
+        SweepRun(
+            task,
+            method,
+            knob,
+            float(value),
+            seed,
+            run_dir(task, setting_name(knob, value), f"{method}+{variant}" if variant else method, seed, root),
+        )
+        for seed in seeds
+        for value in values
+        for method in methods
     ]
 
 
@@ -173,8 +205,13 @@ def _stop(process: subprocess.Popen, grace_s: float = 10.0) -> None:
 
 
 def run_sweep(
-    runs: list[SweepRun], total_steps: int, extra_args: list[str], processes: int | None = None,
-    torch_threads: int = 1, log: Callable[[str], None] = print, progress_every: float = 60.0,
+    runs: list[SweepRun],
+    total_steps: int,
+    extra_args: list[str],
+    processes: int | None = None,
+    torch_threads: int = 1,
+    log: Callable[[str], None] = print,
+    progress_every: float = 60.0,
     poll_s: float = 0.5,
 ) -> list[SweepRun]:
     """Run the unfinished ``runs``, ``processes`` at a time (default: one per CPU core), each a
@@ -185,8 +222,10 @@ def run_sweep(
     processes = processes or os.cpu_count() or 1
     log(f"{len(runs) - len(todo)} of {len(runs)} runs already finished; running {len(todo)}, {processes} at a time")
     received: list[int] = []
-    handlers = {sig: signal.signal(sig, lambda signum, _frame: received.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+    handlers = {
+        sig: signal.signal(sig, lambda signum, _frame: received.append(signum))
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     running: dict[SweepRun, tuple[subprocess.Popen, float, RunLock]] = {}
     failures, elsewhere, done = [], [], 0
     last_progress = time.monotonic()
@@ -204,8 +243,11 @@ def run_sweep(
                     continue
                 with open(run.directory / "train.log", "w") as output:
                     process = subprocess.Popen(
-                        run.command(total_steps, torch_threads, extra_args), stdout=output, stderr=subprocess.STDOUT,
-                        start_new_session=True, preexec_fn=_die_with_parent,
+                        run.command(total_steps, torch_threads, extra_args),
+                        stdout=output,
+                        stderr=subprocess.STDOUT,
+                        start_new_session=True,
+                        preexec_fn=_die_with_parent,
                     )
                 running[run] = (process, time.perf_counter(), lock)
                 log(f"start {run.name}")
@@ -219,8 +261,10 @@ def run_sweep(
                 minutes = (time.perf_counter() - start) / 60
                 if code == 0 and run.finished:
                     result = read_final(run.directory)
-                    log(f"[{done}/{len(todo)}] {run.name}: goal completion {result['goal_completion']:.3f} "
-                        f"({minutes:.1f} min)")
+                    log(
+                        f"[{done}/{len(todo)}] {run.name}: goal completion {result['goal_completion']:.3f} "
+                        f"({minutes:.1f} min)"
+                    )
                 else:
                     failures.append(run)
                     log(f"[{done}/{len(todo)}] {run.name} FAILED (exit {code}); see {run.directory / 'train.log'}")

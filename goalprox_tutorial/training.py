@@ -116,7 +116,11 @@ def make_learner(config: TrainConfig, generator: torch.Generator, reward_source:
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     model = ActorCritic(
-        spec.state_shape, env.single_action_space, config.encoder, config.shared_encoder, config.normalize_obs,
+        spec.state_shape,
+        env.single_action_space,
+        config.encoder,
+        config.shared_encoder,
+        config.normalize_obs,
         config.policy_heads,
     )
     if reward_source is None:
@@ -139,12 +143,21 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     # without bootstrapping at time-outs (authors' code) a truncation ends the return as a goal does
     no_bootstrap = rollout.terminated if config.ppo.bootstrap_truncation else rollout.dones
     advantages, returns = compute_gae(
-        rewards, values, next_values, no_bootstrap, rollout.dones, config.ppo.gamma, config.ppo.gae_lambda,
+        rewards,
+        values,
+        next_values,
+        no_bootstrap,
+        rollout.dones,
+        config.ppo.gamma,
+        config.ppo.gae_lambda,
     )
     batch = {
-        "states": rollout.states.flatten(0, 1), "actions": rollout.actions.flatten(0, 1),
-        "log_probs": rollout.log_probs.flatten(0, 1), "advantages": advantages.flatten(),
-        "returns": returns.flatten(), "values": values.flatten(),
+        "states": rollout.states.flatten(0, 1),
+        "actions": rollout.actions.flatten(0, 1),
+        "log_probs": rollout.log_probs.flatten(0, 1),
+        "advantages": advantages.flatten(),
+        "returns": returns.flatten(),
+        "values": values.flatten(),
     }
     ppo_logs = ppo_update(model, learner.optimizer, batch, config.ppo, learner.generator)
     if config.normalize_obs:  # after the update: its log-probabilities and values used the old statistics
@@ -159,7 +172,9 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
         "train/success_rate": float(rollout.terminated.sum()) / max(episodes, 1),
         "train/episodes": episodes,
         "reward/raw_mean": raw_rewards.mean().item(),
-        **reward_logs, **ppo_logs, **source_logs,
+        **reward_logs,
+        **ppo_logs,
+        **source_logs,
     }
 
 
@@ -196,8 +211,13 @@ def train(
     with run.autocast:
         pretrain_logs = learner.reward_source.pretrain()
     run.evaluate(learner.model, 0, pretrain_logs)
-    bar = tqdm(total=num_updates * steps_per_update, desc=f"{config.method} {config.task}", unit="step",
-               unit_scale=True, disable=not progress)
+    bar = tqdm(
+        total=num_updates * steps_per_update,
+        desc=f"{config.method} {config.task}",
+        unit="step",
+        unit_scale=True,
+        disable=not progress,
+    )
     for update in range(1, num_updates + 1):
         if config.ppo.anneal_lr:  # linear decay over lr_schedule_steps (the paper's 5M by default)
             progress_fraction = (update - 1) * steps_per_update / (config.lr_schedule_steps or config.total_steps)

@@ -25,9 +25,18 @@ from goalprox_tutorial.tasks import make_env
 from goalprox_tutorial.training import TrainConfig, train
 
 TINY = dict(
-    total_steps=2 * 8 * 16, num_envs=8, num_steps=16, eval_interval=1, eval_episodes=8, pretrain_epochs=1,
-    encoder="strided", proximity_encoder="strided", torch_threads=1,
-    bc_max_epochs=2, bco_pre_steps=128, sqil_buffer_size=1000,
+    total_steps=2 * 8 * 16,
+    num_envs=8,
+    num_steps=16,
+    eval_interval=1,
+    eval_episodes=8,
+    pretrain_epochs=1,
+    encoder="strided",
+    proximity_encoder="strided",
+    torch_threads=1,
+    bc_max_epochs=2,
+    bco_pre_steps=128,
+    sqil_buffer_size=1000,
 )
 WALL, AGENT, GOAL = 0, 2, 3
 
@@ -54,16 +63,21 @@ def test_next_states_are_the_true_next_states_of_the_same_env(navigation_demos_2
     # 3 steps, 2 envs, states are numbers: env 1 ends at t=1 (final state 99), then resets to 12
     states = torch.tensor([[0.0, 10.0], [1.0, 11.0], [2.0, 12.0]])[..., None]
     rollout = Rollout(
-        states=states, actions=torch.zeros(3, 2, dtype=torch.long), log_probs=torch.zeros(3, 2),
+        states=states,
+        actions=torch.zeros(3, 2, dtype=torch.long),
+        log_probs=torch.zeros(3, 2),
         terminated=torch.tensor([[False, False], [False, True], [False, False]]),
         truncated=torch.zeros(3, 2, dtype=torch.bool),
-        final_states=torch.tensor([[99.0]]), final_index=torch.tensor([[1, 1]]),
-        last_states=torch.tensor([[3.0], [13.0]]), after_goal=torch.zeros(3, 2, dtype=torch.bool),
+        final_states=torch.tensor([[99.0]]),
+        final_index=torch.tensor([[1, 1]]),
+        last_states=torch.tensor([[3.0], [13.0]]),
+        after_goal=torch.zeros(3, 2, dtype=torch.bool),
     )
     np.testing.assert_array_equal(rollout.next_states()[..., 0], [[1.0, 11.0], [2.0, 99.0], [3.0, 13.0]])
     np.testing.assert_array_equal(rollout.next_states()[..., 0], evaluate_states(lambda s: s[:, 0], rollout)[1])
-    gaifo = DiscriminatorReward(navigation_demos_25, TrainConfig(method="gaifo", proximity_encoder="strided"),
-                                torch.Generator())
+    gaifo = DiscriminatorReward(
+        navigation_demos_25, TrainConfig(method="gaifo", proximity_encoder="strided"), torch.Generator()
+    )
     pairs = gaifo.agent_inputs(rollout)  # GAIfO's (s, s'), time-major
     np.testing.assert_array_equal(pairs, [[0, 1], [10, 11], [1, 2], [11, 99], [2, 3], [12, 13]])
 
@@ -91,10 +105,15 @@ def points_rollout(points: torch.Tensor) -> Rollout:
     """A rollout of vector states ``points`` (T + 1, N, d) with no episode end."""
     steps, envs = points.shape[0] - 1, points.shape[1]
     return Rollout(
-        states=points[:-1], actions=torch.zeros(steps, envs, dtype=torch.long), log_probs=torch.zeros(steps, envs),
-        terminated=torch.zeros(steps, envs, dtype=torch.bool), truncated=torch.zeros(steps, envs, dtype=torch.bool),
-        final_states=torch.zeros(0, points.shape[-1]), final_index=torch.zeros(0, 2, dtype=torch.long),
-        last_states=points[-1], after_goal=torch.zeros(steps, envs, dtype=torch.bool),
+        states=points[:-1],
+        actions=torch.zeros(steps, envs, dtype=torch.long),
+        log_probs=torch.zeros(steps, envs),
+        terminated=torch.zeros(steps, envs, dtype=torch.bool),
+        truncated=torch.zeros(steps, envs, dtype=torch.bool),
+        final_states=torch.zeros(0, points.shape[-1]),
+        final_index=torch.zeros(0, 2, dtype=torch.long),
+        last_states=points[-1],
+        after_goal=torch.zeros(steps, envs, dtype=torch.bool),
     )
 
 
@@ -136,8 +155,9 @@ def demos_with_untouchable_actions(demos: Demonstrations) -> Demonstrations:
 @pytest.mark.parametrize("method", ["gaifo-s", "gaifo"])
 def test_learning_from_observation_discriminators_never_see_actions(navigation_demos_25, method):
     demos = demos_with_untouchable_actions(navigation_demos_25)
-    source = DiscriminatorReward(demos, TrainConfig(method=method, proximity_encoder="strided"),
-                                 torch.Generator().manual_seed(0))
+    source = DiscriminatorReward(
+        demos, TrainConfig(method=method, proximity_encoder="strided"), torch.Generator().manual_seed(0)
+    )
     rollout = random_rollout(num_envs=4, num_steps=8)
     source.update(rollout)
     assert source.rewards(rollout)[0].shape == (8, 4)
@@ -147,10 +167,14 @@ def test_learning_from_observation_discriminators_never_see_actions(navigation_d
 
 def test_gail_reads_the_expert_actions_as_planes(navigation_demos_25):
     with pytest.raises(AssertionError, match="actions were read"):
-        DiscriminatorReward(demos_with_untouchable_actions(navigation_demos_25),
-                            TrainConfig(method="gail", proximity_encoder="strided"), torch.Generator())
-    source = DiscriminatorReward(navigation_demos_25, TrainConfig(method="gail", proximity_encoder="strided"),
-                                 torch.Generator())
+        DiscriminatorReward(
+            demos_with_untouchable_actions(navigation_demos_25),
+            TrainConfig(method="gail", proximity_encoder="strided"),
+            torch.Generator(),
+        )
+    source = DiscriminatorReward(
+        navigation_demos_25, TrainConfig(method="gail", proximity_encoder="strided"), torch.Generator()
+    )
     expert = expert_transitions(navigation_demos_25)
     planes = source.expert_inputs[..., 4:]  # (K, 19, 19, 4): the one-hot action in every cell
     assert (planes == planes[:, :1, :1]).all()
@@ -194,8 +218,15 @@ def test_bc_stops_when_validation_loss_rises_and_restores_the_best(navigation_de
     train_mask, validation_mask = expert.trajectory < 3, (expert.trajectory >= 3) & (expert.trajectory < 60)
     model = policy_network(TrainConfig(encoder="strided"))
     result = behavioural_cloning(
-        model, expert.states[train_mask], expert.actions[train_mask], expert.states[validation_mask],
-        expert.actions[validation_mask], lr=3e-3, batch_size=8, patience=3, max_epochs=100,
+        model,
+        expert.states[train_mask],
+        expert.actions[train_mask],
+        expert.states[validation_mask],
+        expert.actions[validation_mask],
+        lr=3e-3,
+        batch_size=8,
+        patience=3,
+        max_epochs=100,
         generator=torch.Generator().manual_seed(0),
     )
     epochs = len(result.history) - 1
@@ -219,8 +250,15 @@ def test_inverse_model_learns_the_moves_from_random_play():
     generator = torch.Generator().manual_seed(0)
     for _ in range(24):
         rollout, obs = collect_rollout(env, UniformPolicy(gym.spaces.Discrete(4)), obs, 32)
-        inverse_update(model, optimizer, rollout.states.flatten(0, 1), rollout.actions.flatten(),
-                       rollout.next_states().flatten(0, 1), 64, generator)
+        inverse_update(
+            model,
+            optimizer,
+            rollout.states.flatten(0, 1),
+            rollout.actions.flatten(),
+            rollout.next_states().flatten(0, 1),
+            64,
+            generator,
+        )
     held_out = random_rollout(num_envs=32, num_steps=32, seed=12_345)
     states, following = held_out.states.flatten(0, 1), held_out.next_states().flatten(0, 1)
     identifiable = moved(states, following)  # a move into a wall leaves s' = s: any action fits
@@ -292,8 +330,25 @@ def test_cli_train_writes_the_same_files_for_every_method(tmp_path, method):
     for key, value in TINY.items():
         flags += [f"--{key.replace('_', '-')}", str(value)]
     out = tmp_path / method
-    subprocess.run([sys.executable, "-m", "goalprox_tutorial", "train", "--method", method, "--coverage", "0.25",
-                    *flags, "--out", str(out), "--quiet"], check=True, capture_output=True, text=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "train",
+            "--method",
+            method,
+            "--coverage",
+            "0.25",
+            *flags,
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     with open(out / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
     assert {"env_steps", "wall_time_s", "goal_completion", "goal_completion_deterministic"} <= set(rows[-1])

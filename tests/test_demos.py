@@ -73,8 +73,7 @@ def test_committed_metadata(committed, coverage):
     assert meta["params"] == {"coverage": coverage, "max_steps": 50, "coverage_seed": 0}
     assert meta["seed"] == 0 and meta["expert"] == "bfs_shortest_path"
     assert meta["command"] == (
-        f"python -m goalprox_tutorial demos --task navigation --coverage {coverage:g} "
-        "--num-demos 250 --seed 0"
+        f"python -m goalprox_tutorial demos --task navigation --coverage {coverage:g} --num-demos 250 --seed 0"
     )
     assert len(demos) == meta["num_demos"] == 250
     assert demos.num_transitions == meta["num_transitions"] == demos.lengths.sum()
@@ -221,7 +220,10 @@ def test_cli_regenerates_the_committed_quarter_set_byte_for_byte(tmp_path):
     assert args[:2] == ["-m", "goalprox_tutorial"]
     result = subprocess.run(
         [sys.executable, *args, "--out", str(out)],
-        cwd=REPO_ROOT, capture_output=True, text=True, timeout=120,
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 0, result.stderr
     assert "wrote 250 demonstrations" in result.stdout
@@ -234,9 +236,24 @@ def test_cli_regenerates_the_committed_quarter_set_byte_for_byte(tmp_path):
 
 def test_cli_reports_bad_arguments_cleanly(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "goalprox_tutorial", "demos", "--task", "navigation",
-         "--coverage", "1.5", "--num-demos", "2", "--out", str(tmp_path / "x")],
-        cwd=REPO_ROOT, capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "demos",
+            "--task",
+            "navigation",
+            "--coverage",
+            "1.5",
+            "--num-demos",
+            "2",
+            "--out",
+            str(tmp_path / "x"),
+        ],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode != 0
     assert "(0, 1]" in result.stderr and "Traceback" not in result.stderr

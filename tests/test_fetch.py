@@ -168,8 +168,13 @@ def test_committed_fetch_demos(task, count):
 def test_cli_regenerates_the_committed_push_set_byte_for_byte(tmp_path):
     reference = DEMOS_ROOT / "fetch_push_noise1.0"
     meta = json.loads((reference / METADATA_FILE).read_text())
-    done = subprocess.run([sys.executable, *meta["command"].split()[1:], "--out", str(tmp_path / "regen")],
-                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, *meta["command"].split()[1:], "--out", str(tmp_path / "regen")],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
 
@@ -178,10 +183,35 @@ def test_cli_regenerates_the_committed_push_set_byte_for_byte(tmp_path):
 def test_cli_trains_fetch(tmp_path, task, method):
     out = tmp_path / method
     done = subprocess.run(
-        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", task, "--method", method,
-         "--noise", "1.75", "--seed", "0", "--total-steps", "4096", "--eval-episodes", "8",
-         "--torch-threads", "1", "--ppo-epochs", "1", "--out", str(out), "--quiet"],
-        cwd=REPO_ROOT, capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "train",
+            "--task",
+            task,
+            "--method",
+            method,
+            "--noise",
+            "1.75",
+            "--seed",
+            "0",
+            "--total-steps",
+            "4096",
+            "--eval-episodes",
+            "8",
+            "--torch-threads",
+            "1",
+            "--ppo-epochs",
+            "1",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert done.returncode == 0, done.stderr
     config = json.loads((out / "config.json").read_text())

@@ -41,7 +41,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
             if nxt == node:
                 continue
             if state.get(nxt) == 1:
-                return path[path.index(nxt):] + [nxt]
+                return path[path.index(nxt) :] + [nxt]
             if nxt not in state and (cycle := visit(nxt, path + [nxt])):
                 return cycle
         state[node] = 2
@@ -67,8 +67,15 @@ def test_the_package_has_no_import_cycle():
 def test_the_method_lives_in_proximity_py():
     from goalprox_tutorial import proximity
 
-    for name in ("proximity_labels", "offline_loss", "online_loss", "proximity_rewards", "ranking_loss",
-                 "pretrain_offline", "GoalProximityReward"):
+    for name in (
+        "proximity_labels",
+        "offline_loss",
+        "online_loss",
+        "proximity_rewards",
+        "ranking_loss",
+        "pretrain_offline",
+        "GoalProximityReward",
+    ):
         assert getattr(proximity, name).__module__ == "goalprox_tutorial.proximity"
 
 
@@ -93,8 +100,15 @@ class ConstantStepPenalty(RewardSource):
 
 def test_train_takes_a_reward_source_of_ones_own():
     source = ConstantStepPenalty()
-    config = TrainConfig(total_steps=3 * 8 * 16, num_envs=8, num_steps=16, eval_interval=1, eval_episodes=4,
-                         encoder="strided", torch_threads=1)
+    config = TrainConfig(
+        total_steps=3 * 8 * 16,
+        num_envs=8,
+        num_steps=16,
+        eval_interval=1,
+        eval_episodes=4,
+        encoder="strided",
+        torch_threads=1,
+    )
     result = train(config, progress=False, reward_source=source)
     assert source.calls == {"pretrain": 1, "rewards": 3, "update": 3}
     assert result.reward_source is source and result.metrics[-1]["mine/calls"] == 3.0

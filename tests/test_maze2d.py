@@ -291,8 +291,13 @@ def test_cli_regenerates_the_committed_half_set_byte_for_byte(tmp_path):
     reference = DEMOS_ROOT / "maze2d_cov0.5"
     meta = json.loads((reference / METADATA_FILE).read_text())
     args = meta["command"].split()[1:]
-    done = subprocess.run([sys.executable, *args, "--out", str(tmp_path / "regen")], cwd=REPO_ROOT,
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, *args, "--out", str(tmp_path / "regen")],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
     new_meta = json.loads((tmp_path / "regen" / METADATA_FILE).read_text())
@@ -306,9 +311,17 @@ def test_cli_regenerates_the_committed_half_set_byte_for_byte(tmp_path):
 def test_maze_settings_are_tables_2_and_3():
     config = TrainConfig.for_task("maze2d")
     assert (config.max_steps, config.normalize_obs, config.proximity_batch_size, config.online_samples) == (
-        400, True, 128, 4096)
+        400,
+        True,
+        128,
+        4096,
+    )
     assert (config.ppo.epochs, config.ppo.minibatches, config.ppo.entropy_coef, config.ppo.learning_rate) == (
-        10, 32, 0.001, 3e-4)
+        10,
+        32,
+        0.001,
+        3e-4,
+    )
     assert config.uncertainty_coef == 0.01 and config.proximity_lr == 1e-3 and config.agent_buffer_size == 4096
     assert TrainConfig.for_task("maze2d", max_steps=100, ppo={"epochs": 3}).ppo.epochs == 3
     assert TrainConfig.for_task("navigation") == TrainConfig()
@@ -318,10 +331,34 @@ def test_maze_settings_are_tables_2_and_3():
 def test_cli_trains_maze2d(tmp_path, method):
     out = tmp_path / method
     done = subprocess.run(
-        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", "maze2d", "--method", method,
-         "--coverage", "0.5", "--seed", "0", "--total-steps", "4096", "--eval-episodes", "8",
-         "--torch-threads", "1", "--ppo-epochs", "1", "--out", str(out), "--quiet"],
-        capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "train",
+            "--task",
+            "maze2d",
+            "--method",
+            method,
+            "--coverage",
+            "0.5",
+            "--seed",
+            "0",
+            "--total-steps",
+            "4096",
+            "--eval-episodes",
+            "8",
+            "--torch-threads",
+            "1",
+            "--ppo-epochs",
+            "1",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert done.returncode == 0, done.stderr
     config = json.loads((out / "config.json").read_text())
@@ -333,8 +370,23 @@ def test_cli_trains_maze2d(tmp_path, method):
 
 def test_sqil_refuses_maze2d_clearly(tmp_path):
     done = subprocess.run(
-        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", "maze2d", "--method", "sqil",
-         "--coverage", "0.5", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "train",
+            "--task",
+            "maze2d",
+            "--method",
+            "sqil",
+            "--coverage",
+            "0.5",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert done.returncode != 0 and "discrete actions" in done.stderr and "Traceback" not in done.stderr
 
@@ -350,8 +402,15 @@ def test_bco_inverse_model_learns_the_ball_dynamics_from_random_play():
     generator = torch.Generator().manual_seed(0)
     for _ in range(24):
         rollout, obs = collect_rollout(env, explorer, obs, 32)
-        inverse_update(model, optimizer, rollout.states.flatten(0, 1), rollout.actions.flatten(0, 1),
-                       rollout.next_states().flatten(0, 1), 64, generator)
+        inverse_update(
+            model,
+            optimizer,
+            rollout.states.flatten(0, 1),
+            rollout.actions.flatten(0, 1),
+            rollout.next_states().flatten(0, 1),
+            64,
+            generator,
+        )
     held_out_env = make_env("maze2d", num_envs=32, coverage=1.0)
     held_out, _ = collect_rollout(held_out_env, explorer, held_out_env.reset(seed=12_345)[0], 32)
     actions = held_out.actions.flatten(0, 1)

@@ -335,9 +335,7 @@ def test_make_env_with_seed_is_already_reset():
 def test_different_seeds_different_layouts():
     a = make_env("navigation", num_envs=32, seed=0)
     b = make_env("navigation", num_envs=32, seed=1000)
-    differs = (
-        (a.walls != b.walls).any(axis=(1, 2)) | (a.agent != b.agent).any(1) | (a.goal != b.goal).any(1)
-    )
+    differs = (a.walls != b.walls).any(axis=(1, 2)) | (a.agent != b.agent).any(1) | (a.goal != b.goal).any(1)
     assert differs.all()
     assert not np.array_equal(_rollout(1), _rollout(2))
     # within one batch the copies (seeds s, s+1, ...) differ from each other too
@@ -356,8 +354,14 @@ def test_door_positions_vary_across_episodes():
     doors = set()
     for _ in range(40):
         walls = env.unwrapped.state()[..., WALL].astype(bool)
-        doors.add((tuple(np.flatnonzero(~walls[9, 1:9])), tuple(np.flatnonzero(~walls[9, 10:18])),
-                   tuple(np.flatnonzero(~walls[1:9, 9])), tuple(np.flatnonzero(~walls[10:18, 9]))))
+        doors.add(
+            (
+                tuple(np.flatnonzero(~walls[9, 1:9])),
+                tuple(np.flatnonzero(~walls[9, 10:18])),
+                tuple(np.flatnonzero(~walls[1:9, 9])),
+                tuple(np.flatnonzero(~walls[10:18, 9])),
+            )
+        )
         env.reset()
     assert all(len(segment) == 1 for config in doors for segment in config)  # one door per segment
     assert len(doors) > 30

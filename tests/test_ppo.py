@@ -60,8 +60,14 @@ def test_ppo_learns_a_contextual_bandit_in_seconds():
             values = model.value(states)
         rewards = (actions == contexts).float()
         advantages = rewards - values  # one-step episodes
-        batch = {"states": states, "actions": actions, "log_probs": log_probs,
-                 "advantages": advantages, "returns": rewards, "values": values}
+        batch = {
+            "states": states,
+            "actions": actions,
+            "log_probs": log_probs,
+            "advantages": advantages,
+            "returns": rewards,
+            "values": values,
+        }
         logs = ppo_update(model, optimizer, batch, config, generator)
     assert accuracy() == 1.0
     assert set(logs) >= {"losses/policy", "losses/value", "losses/entropy", "losses/approx_kl"}
@@ -74,8 +80,14 @@ def test_microbatches_change_speed_not_the_gradient(microbatch):
     states = torch.randn(256, 5)
     with torch.no_grad():
         actions, log_probs = model.act(states)
-    batch = {"states": states, "actions": actions, "log_probs": log_probs + 0.1,
-             "advantages": torch.randn(256), "returns": torch.randn(256), "values": torch.zeros(256)}
+    batch = {
+        "states": states,
+        "actions": actions,
+        "log_probs": log_probs + 0.1,
+        "advantages": torch.randn(256),
+        "returns": torch.randn(256),
+        "values": torch.zeros(256),
+    }
     results = []
     for size in (microbatch, 256):
         clone = ActorCritic((5,), gym.spaces.Discrete(3))

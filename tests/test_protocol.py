@@ -19,8 +19,15 @@ from goalprox_tutorial.training import (
 )
 
 TINY = dict(
-    total_steps=3 * 8 * 16, num_envs=8, num_steps=16, eval_interval=1, eval_episodes=8,
-    pretrain_epochs=1, encoder="strided", proximity_encoder="strided", torch_threads=1,
+    total_steps=3 * 8 * 16,
+    num_envs=8,
+    num_steps=16,
+    eval_interval=1,
+    eval_episodes=8,
+    pretrain_epochs=1,
+    encoder="strided",
+    proximity_encoder="strided",
+    torch_threads=1,
 )
 
 
@@ -33,9 +40,15 @@ def _rollout(dones, states=None):
     index = torch.nonzero(dones)
     finals = (1000 + 100 * index[:, 1] + index[:, 0]).float()[:, None]
     return Rollout(
-        states=states, actions=torch.zeros(steps, envs), log_probs=torch.zeros(steps, envs),
-        terminated=dones, truncated=torch.zeros_like(dones), final_states=finals, final_index=index,
-        last_states=states[-1], after_goal=torch.zeros_like(dones),
+        states=states,
+        actions=torch.zeros(steps, envs),
+        log_probs=torch.zeros(steps, envs),
+        terminated=dones,
+        truncated=torch.zeros_like(dones),
+        final_states=finals,
+        final_index=index,
+        last_states=states[-1],
+        after_goal=torch.zeros_like(dones),
     )
 
 
@@ -72,17 +85,31 @@ def test_authors_proximity_head_has_three_hidden_layers():
     code = ProximityEnsemble((19, 19, 4), members=2, head="code")
     kinds = lambda net: [type(m).__name__ for m in net.net.head.layers]  # noqa: E731
     assert kinds(paper) == ["EnsembleLinear", "ReLU", "EnsembleLinear"]
-    assert kinds(code) == ["EnsembleLinear", "ReLU", "EnsembleLinear", "Tanh", "EnsembleLinear", "Tanh",
-                           "EnsembleLinear"]
+    assert kinds(code) == [
+        "EnsembleLinear",
+        "ReLU",
+        "EnsembleLinear",
+        "Tanh",
+        "EnsembleLinear",
+        "Tanh",
+        "EnsembleLinear",
+    ]
     assert code(torch.zeros(3, 19, 19, 4)).shape == (2, 3)
 
 
 def test_advantages_normalised_over_the_rollout_differ_from_per_minibatch():
     torch.manual_seed(0)
     states = torch.randn(64, 6)
-    batch = {"states": states, "actions": torch.zeros(64, 2), "log_probs": torch.zeros(64),
-             "advantages": torch.linspace(-1, 3, 64), "returns": torch.zeros(64), "values": torch.zeros(64)}
+    batch = {
+        "states": states,
+        "actions": torch.zeros(64, 2),
+        "log_probs": torch.zeros(64),
+        "advantages": torch.linspace(-1, 3, 64),
+        "returns": torch.zeros(64),
+        "values": torch.zeros(64),
+    }
     import gymnasium as gym
+
     space = gym.spaces.Box(-1, 1, (2,))
     results = {}
     for scope in ("minibatch", "rollout"):
@@ -139,10 +166,16 @@ def test_train_goal_completion_is_the_last_100_training_episodes(monkeypatch):
     assert sum(map(len, seen)) > 100  # the window did roll
 
 
-@pytest.mark.parametrize("piece", [
-    {"agent_data": "episodes"}, {"agent_sample_replacement": False}, {"proximity_update_first": True},
-    {"uncertainty_unbiased": True}, {"proximity_head": "code"},
-])
+@pytest.mark.parametrize(
+    "piece",
+    [
+        {"agent_data": "episodes"},
+        {"agent_sample_replacement": False},
+        {"proximity_update_first": True},
+        {"uncertainty_unbiased": True},
+        {"proximity_head": "code"},
+    ],
+)
 def test_each_piece_changes_the_run(piece):
     base = train(TrainConfig(**TINY), progress=False).metrics
     changed = train(TrainConfig(**TINY, **piece), progress=False).metrics
@@ -166,8 +199,17 @@ def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
         return original(model, optimizer, batch, config, generator)
 
     monkeypatch.setattr(training, "ppo_update", checking)
-    config = TrainConfig.for_task("maze2d", total_steps=2 * 8 * 16, num_envs=8, num_steps=16, eval_interval=2,
-                                  eval_episodes=4, pretrain_epochs=1, torch_threads=1, online_samples=64)
+    config = TrainConfig.for_task(
+        "maze2d",
+        total_steps=2 * 8 * 16,
+        num_envs=8,
+        num_steps=16,
+        eval_interval=2,
+        eval_episodes=4,
+        pretrain_epochs=1,
+        torch_threads=1,
+        online_samples=64,
+    )
     result = train(config, progress=False)
     assert len(gaps) == 2 and max(max(g) for g in gaps) < 1e-4, gaps
     assert abs(result.metrics[-1]["losses/first_minibatch_kl"]) < 1e-5
@@ -188,17 +230,24 @@ def test_rollout_values_are_the_critics():
     assert len(rollout.final_states) > 0  # some episodes ended inside the rollout
     with torch.no_grad():
         from goalprox_tutorial.training import evaluate_states
+
         now, following = evaluate_states(model.value, rollout)
         torch.testing.assert_close(rollout.values, now, rtol=1e-5, atol=1e-6)
         torch.testing.assert_close(rollout.next_values(model.value), following, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("preset, field, value", [
-    ("no-online", "online_update", False), ("no-uncertainty", "uncertainty_coef", 0.0),
-    ("linear", "label_kind", "linear"), ("no-pretrain", "pretrain_epochs", 0),
-    ("ranking", "proximity_loss", "ranking"), ("action-input", "proximity_action_input", True),
-    ("spectral-norm", "spectral_norm", True),
-])
+@pytest.mark.parametrize(
+    "preset, field, value",
+    [
+        ("no-online", "online_update", False),
+        ("no-uncertainty", "uncertainty_coef", 0.0),
+        ("linear", "label_kind", "linear"),
+        ("no-pretrain", "pretrain_epochs", 0),
+        ("ranking", "proximity_loss", "ranking"),
+        ("action-input", "proximity_action_input", True),
+        ("spectral-norm", "spectral_norm", True),
+    ],
+)
 def test_an_ablation_preset_changes_its_one_setting(preset, field, value):
     for task in ("navigation", "fetch_push"):
         base, variant = TrainConfig.for_task(task).to_dict(), TrainConfig.for_task(task, preset=preset).to_dict()
@@ -228,7 +277,7 @@ def test_the_ranking_variant_trains_on_eq6_and_ranks_later_states_higher(navigat
     assert first not in source.pair_starts.tolist() and first - 1 in source.pair_starts.tolist()  # within one demo
     logs = source.pretrain()
     with torch.no_grad():
-        f = source.ensemble(source.expert_states[:first + 1]).mean(0)  # the first demonstration, s_0 .. s_T
+        f = source.ensemble(source.expert_states[: first + 1]).mean(0)  # the first demonstration, s_0 .. s_T
     assert logs["proximity/pretrain_loss"] < 5 * np.log(2)  # below chance (5 members x log 2)
     assert f[-1] > f[0]  # the goal state ranks above the start
     result = train(config, progress=False)
@@ -251,6 +300,7 @@ def test_the_action_input_variant_scores_states_with_the_action_taken(navigation
     import gymnasium as gym
 
     from goalprox_tutorial.rollouts import collect_rollout
+
     rollout, _ = collect_rollout(env, ActorCritic((19, 19, 4), gym.spaces.Discrete(4), encoder="strided"), obs, 12)
     now, following = source._inputs(rollout)
     assert now.shape == following.shape == (12, 4, 19, 19, 8)
@@ -268,8 +318,17 @@ def test_the_action_input_variant_scores_states_with_the_action_taken(navigation
 
 
 def test_the_action_input_variant_runs_on_a_vector_task():
-    config = TrainConfig.for_task("maze2d", preset="action-input", total_steps=8 * 16, num_envs=8, num_steps=16,
-                                  eval_episodes=4, pretrain_epochs=1, torch_threads=1, online_samples=64)
+    config = TrainConfig.for_task(
+        "maze2d",
+        preset="action-input",
+        total_steps=8 * 16,
+        num_envs=8,
+        num_steps=16,
+        eval_episodes=4,
+        pretrain_epochs=1,
+        torch_threads=1,
+        online_samples=64,
+    )
     result = train(config, progress=False)
     assert result.reward_source.expert_states.shape[1] == 6 + 2 and "proximity/loss" in result.metrics[-1]
 

@@ -24,8 +24,10 @@ def test_exponential_labels_count_back_from_the_goal():
 
 def test_linear_labels_use_the_horizon_not_delta():
     np.testing.assert_allclose(proximity_labels(3, kind="linear", horizon=4), [0.25, 0.5, 0.75, 1.0])
-    np.testing.assert_allclose(proximity_labels(3, delta=0.1, kind="linear", horizon=4),
-                               proximity_labels(3, delta=0.9, kind="linear", horizon=4))
+    np.testing.assert_allclose(
+        proximity_labels(3, delta=0.1, kind="linear", horizon=4),
+        proximity_labels(3, delta=0.9, kind="linear", horizon=4),
+    )
     assert proximity_labels(10, kind="linear", horizon=4)[0] == 0.0  # floored at 0
 
 

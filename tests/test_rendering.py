@@ -21,10 +21,13 @@ def test_the_package_picks_a_headless_backend():
     assert rendering.rendering_problem() is None
 
 
-@pytest.mark.parametrize("task, expert, params", [
-    ("fetch_push", experts.fetch_push_expert_actions, {"noise": 1.0}),
-    ("fetch_pick", experts.fetch_pick_expert_actions, {"noise": 1.0}),
-])
+@pytest.mark.parametrize(
+    "task, expert, params",
+    [
+        ("fetch_push", experts.fetch_push_expert_actions, {"noise": 1.0}),
+        ("fetch_pick", experts.fetch_pick_expert_actions, {"noise": 1.0}),
+    ],
+)
 def test_replaying_the_expert_redraws_demonstration_zero(task, expert, params):
     frames, states, success = rendering.episode_frames(task, expert, seed=0, every=10, **params)
     demo = load_demos(DEMOS_ROOT / f"{task}_noise1.0", task=task).observations[0]
@@ -37,7 +40,8 @@ def test_replaying_the_expert_redraws_demonstration_zero(task, expert, params):
 def test_maze_frames_and_filmstrip():
     rng = np.random.default_rng(0)
     frames, states, _ = rendering.episode_frames(
-        "maze2d", lambda s: experts.maze_expert_actions(s, 0.0, rng), seed=1, every=25, max_steps=100)
+        "maze2d", lambda s: experts.maze_expert_actions(s, 0.0, rng), seed=1, every=25, max_steps=100
+    )
     assert frames.shape[1:] == (240, 240, 3) and frames.std() > 10
     assert len(states) == 101
     figure = plotting.plot_filmstrip(frames, [str(i) for i in range(len(frames))])

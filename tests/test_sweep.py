@@ -8,8 +8,22 @@ import pytest
 
 from goalprox_tutorial import experiments
 
-PASSED_ON = ["--num-envs", "8", "--num-steps", "16", "--eval-interval", "1", "--eval-episodes", "8",
-             "--encoder", "strided", "--proximity-encoder", "strided", "--bc-max-epochs", "2"]
+PASSED_ON = [
+    "--num-envs",
+    "8",
+    "--num-steps",
+    "16",
+    "--eval-interval",
+    "1",
+    "--eval-episodes",
+    "8",
+    "--encoder",
+    "strided",
+    "--proximity-encoder",
+    "strided",
+    "--bc-max-epochs",
+    "2",
+]
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
@@ -19,8 +33,24 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 def test_sweep_runs_every_method_then_skips_what_it_finished(tmp_path, capsys):
     from goalprox_tutorial.__main__ import main
 
-    sweep = ["sweep", "--task", "navigation", "--methods", "gaifo-s,bc", "--coverages", "0.25", "--seeds", "0",
-             "--total-steps", "256", "--out", str(tmp_path), "--processes", "2", *PASSED_ON]
+    sweep = [
+        "sweep",
+        "--task",
+        "navigation",
+        "--methods",
+        "gaifo-s,bc",
+        "--coverages",
+        "0.25",
+        "--seeds",
+        "0",
+        "--total-steps",
+        "256",
+        "--out",
+        str(tmp_path),
+        "--processes",
+        "2",
+        *PASSED_ON,
+    ]
     main(sweep)  # in this process; the runs in their own
     assert "0 of 2 runs already finished; running 2, 2 at a time" in capsys.readouterr().out
     runs = [experiments.run_dir("navigation", "cov0.25", method, 0, tmp_path) for method in ("gaifo-s", "bc")]
@@ -34,11 +64,14 @@ def test_sweep_runs_every_method_then_skips_what_it_finished(tmp_path, capsys):
     assert [(run / "final.json").stat().st_mtime_ns for run in runs] == stamps
 
 
-@pytest.mark.parametrize("flags, message", [
-    (["--methods", "goalprox,magic"], "unknown method"),
-    (["--methods", "bc", "--seed", "3"], "sets ['--seed']"),
-    (["--methods", "bc", "--coverages", "0.3"], "no demonstration set"),
-])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--methods", "goalprox,magic"], "unknown method"),
+        (["--methods", "bc", "--seed", "3"], "sets ['--seed']"),
+        (["--methods", "bc", "--coverages", "0.3"], "no demonstration set"),
+    ],
+)
 def test_sweep_rejects_bad_input_before_running_anything(tmp_path, flags, message):
     done = cli("sweep", *flags, "--out", str(tmp_path))
     assert done.returncode != 0 and message in done.stderr and "Traceback" not in done.stderr
@@ -89,8 +122,24 @@ def test_fetch_sweeps_run_over_noise_factors(tmp_path):
     assert run.directory == tmp_path / "fetch_push" / "noise1.75" / "goalprox" / "seed2"
     command = run.command(4096, 1, [])
     assert command[command.index("--noise") + 1] == "1.75" and "--coverage" not in command
-    done = subprocess.run([sys.executable, "-m", "goalprox_tutorial", "sweep", "--task", "fetch_push", "--methods",
-                           "bc", "--coverages", "0.5", "--out", str(tmp_path)], capture_output=True, text=True)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "sweep",
+            "--task",
+            "fetch_push",
+            "--methods",
+            "bc",
+            "--coverages",
+            "0.5",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode != 0 and "use --noises" in done.stderr
 
 
@@ -98,12 +147,21 @@ def test_plot_draws_the_training_episode_measure_and_names_unknown_keys(tmp_path
     for seed in (0, 1):
         run = experiments.run_dir("navigation", "cov0.25", "goalprox", seed, tmp_path)
         run.mkdir(parents=True)
-        (run / "metrics.csv").write_text("env_steps,wall_time_s,goal_completion,goal_completion_deterministic,"
-                                         "train_goal_completion\n0,0,0.0,0.0,nan\n1000,1,0.5,0.4,0.6\n")
+        (run / "metrics.csv").write_text(
+            "env_steps,wall_time_s,goal_completion,goal_completion_deterministic,"
+            "train_goal_completion\n0,0,0.0,0.0,nan\n1000,1,0.5,0.4,0.6\n"
+        )
         write_config_and_final(run, seed, {"goal_completion": 0.5})
         write_run(tmp_path, "cov0.25", "bc", seed, [0.3])  # BC logs no training episodes: left out
-    done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(tmp_path / "f.png"),
-               "--key", "train_goal_completion")
+    done = cli(
+        "plot",
+        "--results",
+        str(tmp_path / "navigation"),
+        "--out",
+        str(tmp_path / "f.png"),
+        "--key",
+        "train_goal_completion",
+    )
     assert done.returncode == 0, done.stderr
     done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(tmp_path / "g.png"), "--key", "nope")
     assert done.returncode != 0 and "no run logs 'nope'" in done.stderr and "train_goal_completion" in done.stderr

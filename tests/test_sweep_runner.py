@@ -16,14 +16,48 @@ from goalprox_tutorial import experiments
 from goalprox_tutorial.experiments import run_is_finished
 from goalprox_tutorial.sweeps import RunLock
 
-TINY = ["--num-envs", "8", "--num-steps", "16", "--eval-interval", "1", "--eval-episodes", "8",
-        "--encoder", "strided", "--proximity-encoder", "strided", "--pretrain-epochs", "1"]
+TINY = [
+    "--num-envs",
+    "8",
+    "--num-steps",
+    "16",
+    "--eval-interval",
+    "1",
+    "--eval-episodes",
+    "8",
+    "--encoder",
+    "strided",
+    "--proximity-encoder",
+    "strided",
+    "--pretrain-epochs",
+    "1",
+]
 
 
 def sweep(root: Path, seeds: str, total_steps: int, processes: int = 1) -> subprocess.Popen:
-    command = [sys.executable, "-m", "goalprox_tutorial", "sweep", "--task", "navigation", "--methods", "goalprox",
-               "--coverages", "0.25", "--seeds", seeds, "--total-steps", str(total_steps), "--out", str(root),
-               "--processes", str(processes), "--progress-every", "1", *TINY]
+    command = [
+        sys.executable,
+        "-m",
+        "goalprox_tutorial",
+        "sweep",
+        "--task",
+        "navigation",
+        "--methods",
+        "goalprox",
+        "--coverages",
+        "0.25",
+        "--seeds",
+        seeds,
+        "--total-steps",
+        str(total_steps),
+        "--out",
+        str(root),
+        "--processes",
+        str(processes),
+        "--progress-every",
+        "1",
+        *TINY,
+    ]
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -121,8 +155,20 @@ def test_a_final_json_of_another_config_is_not_finished(tmp_path):
     from goalprox_tutorial.training import TrainConfig, train
 
     out = tmp_path / "run"
-    train(TrainConfig(total_steps=128, num_envs=8, num_steps=16, eval_episodes=4, encoder="strided",
-                      proximity_encoder="strided", pretrain_epochs=1, torch_threads=1), out, progress=False)
+    train(
+        TrainConfig(
+            total_steps=128,
+            num_envs=8,
+            num_steps=16,
+            eval_episodes=4,
+            encoder="strided",
+            proximity_encoder="strided",
+            pretrain_epochs=1,
+            torch_threads=1,
+        ),
+        out,
+        progress=False,
+    )
     assert run_is_finished(out)
     config = json.loads((out / "config.json").read_text())
     (out / "config.json").write_text(json.dumps({**config, "seed": 7}, indent=2) + "\n")  # a new run started here
@@ -131,8 +177,20 @@ def test_a_final_json_of_another_config_is_not_finished(tmp_path):
 
 def test_train_into_a_finished_run_refuses_unless_overwrite(tmp_path):
     out = tmp_path / "run"
-    base = [sys.executable, "-m", "goalprox_tutorial", "train", "--total-steps", "128", "--out", str(out), "--quiet",
-            *TINY, "--torch-threads", "1"]
+    base = [
+        sys.executable,
+        "-m",
+        "goalprox_tutorial",
+        "train",
+        "--total-steps",
+        "128",
+        "--out",
+        str(out),
+        "--quiet",
+        *TINY,
+        "--torch-threads",
+        "1",
+    ]
     assert subprocess.run(base, capture_output=True).returncode == 0
     before = (out / "final.json").read_bytes()
     refused = subprocess.run([*base, "--seed", "3"], capture_output=True, text=True)

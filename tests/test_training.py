@@ -14,8 +14,15 @@ from goalprox_tutorial.ppo import ActorCritic
 from goalprox_tutorial.training import Rollout, TrainConfig, evaluate_states, train
 
 TINY = dict(
-    total_steps=2 * 8 * 16, num_envs=8, num_steps=16, eval_interval=1, eval_episodes=8,
-    pretrain_epochs=1, encoder="strided", proximity_encoder="strided", torch_threads=1,
+    total_steps=2 * 8 * 16,
+    num_envs=8,
+    num_steps=16,
+    eval_interval=1,
+    eval_episodes=8,
+    pretrain_epochs=1,
+    encoder="strided",
+    proximity_encoder="strided",
+    torch_threads=1,
 )
 
 
@@ -23,11 +30,15 @@ def test_evaluate_states_uses_the_true_next_state():
     # 3 steps, 2 envs; states are numbers so we can follow them. Env 1 ends at t=1.
     states = torch.tensor([[0.0, 10.0], [1.0, 11.0], [2.0, 12.0]])[..., None]
     rollout = Rollout(
-        states=states, actions=torch.zeros(3, 2), log_probs=torch.zeros(3, 2),
+        states=states,
+        actions=torch.zeros(3, 2),
+        log_probs=torch.zeros(3, 2),
         terminated=torch.tensor([[False, False], [False, True], [False, False]]),
         truncated=torch.zeros(3, 2, dtype=torch.bool),
-        final_states=torch.tensor([[99.0]]), final_index=torch.tensor([[1, 1]]),
-        last_states=torch.tensor([[3.0], [13.0]]), after_goal=torch.zeros(3, 2, dtype=torch.bool),
+        final_states=torch.tensor([[99.0]]),
+        final_index=torch.tensor([[1, 1]]),
+        last_states=torch.tensor([[3.0], [13.0]]),
+        after_goal=torch.zeros(3, 2, dtype=torch.bool),
     )
     now, following = evaluate_states(lambda s: s[:, 0], rollout, chunk=2)
     np.testing.assert_array_equal(now, states[..., 0])
@@ -68,9 +79,29 @@ def test_cli_train_writes_results_with_provenance(tmp_path):
     for key, value in TINY.items():
         flags += [f"--{key.replace('_', '-')}", str(value)]
     out = tmp_path / "run"
-    subprocess.run([sys.executable, "-m", "goalprox_tutorial", "train", "--task", "navigation",
-                    "--method", "goalprox", "--coverage", "0.25", "--seed", "0", *flags,
-                    "--out", str(out), "--quiet"], check=True, capture_output=True, text=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "train",
+            "--task",
+            "navigation",
+            "--method",
+            "goalprox",
+            "--coverage",
+            "0.25",
+            "--seed",
+            "0",
+            *flags,
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     rows = _rows(out / "metrics.csv")
     assert {"env_steps", "wall_time_s", "goal_completion", "losses/policy", "proximity/loss"} <= set(rows[-1])
     final = json.loads((out / "final.json").read_text())
@@ -80,15 +111,21 @@ def test_cli_train_writes_results_with_provenance(tmp_path):
     assert json.loads((out / "config.json").read_text())["coverage"] == 0.25
 
 
-@pytest.mark.parametrize("flags, message", [
-    (["--task", "chess"], "unknown task"),
-    (["--method", "magic"], "unknown method"),
-    (["--coverage", "0"], "(0, 1]"),
-    (["--coverage", "0.3"], "no demonstration set"),
-])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--task", "chess"], "unknown task"),
+        (["--method", "magic"], "unknown method"),
+        (["--coverage", "0"], "(0, 1]"),
+        (["--coverage", "0.3"], "no demonstration set"),
+    ],
+)
 def test_cli_train_rejects_bad_input_clearly(tmp_path, flags, message):
-    done = subprocess.run([sys.executable, "-m", "goalprox_tutorial", "train", *flags, "--out", str(tmp_path)],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, "-m", "goalprox_tutorial", "train", *flags, "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode != 0 and message in done.stderr and "Traceback" not in done.stderr
 
 

@@ -17,9 +17,24 @@ from goalprox_tutorial.proximity import proximity_labels
 from goalprox_tutorial.tasks import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY_FLAGS = ["--num-envs", "8", "--num-steps", "16", "--eval-episodes", "4", "--encoder", "strided",
-              "--proximity-encoder", "strided", "--pretrain-epochs", "1", "--torch-threads", "1",
-              "--total-steps", "128"]
+TINY_FLAGS = [
+    "--num-envs",
+    "8",
+    "--num-steps",
+    "16",
+    "--eval-episodes",
+    "4",
+    "--encoder",
+    "strided",
+    "--proximity-encoder",
+    "strided",
+    "--pretrain-epochs",
+    "1",
+    "--torch-threads",
+    "1",
+    "--total-steps",
+    "128",
+]
 
 BAD_CONFIGS = [
     # (task, TrainConfig fields, PPOConfig fields, fragment of the message)
@@ -93,15 +108,22 @@ BAD_CONFIGS = [
     ("navigation", {}, {"max_grad_norm": 0.0}, "ppo.max_grad_norm must be > 0"),
     ("navigation", {}, {"epochs": 0}, "ppo.epochs must be an integer >= 1"),
     ("navigation", {}, {"minibatches": 0}, "ppo.minibatches must be an integer >= 1"),
-    ("navigation", {"num_envs": 2, "num_steps": 2, "total_steps": 4}, {"minibatches": 8},
-     "ppo.minibatches must be in [1, num_envs x num_steps = 4], got 8"),
+    (
+        "navigation",
+        {"num_envs": 2, "num_steps": 2, "total_steps": 4},
+        {"minibatches": 8},
+        "ppo.minibatches must be in [1, num_envs x num_steps = 4], got 8",
+    ),
     ("navigation", {}, {"advantage_scope": "all"}, "unknown ppo.advantage_scope 'all'"),
     ("navigation", {}, {"anneal_lr": 1}, "ppo.anneal_lr must be True or False"),
 ]
 
 
-@pytest.mark.parametrize("task, fields, ppo, message", BAD_CONFIGS,
-                         ids=[f"{task}-{next(iter({**fields, **ppo}))}" for task, fields, ppo, _ in BAD_CONFIGS])
+@pytest.mark.parametrize(
+    "task, fields, ppo, message",
+    BAD_CONFIGS,
+    ids=[f"{task}-{next(iter({**fields, **ppo}))}" for task, fields, ppo, _ in BAD_CONFIGS],
+)
 def test_a_bad_setting_is_refused_with_a_one_line_message(task, fields, ppo, message):
     config = TrainConfig.for_task(task, ppo=ppo, **fields)
     with pytest.raises(ValueError) as error:
@@ -125,12 +147,14 @@ def test_every_task_s_defaults_validate():
 
 
 def _committed_configs() -> list[Path]:
-    listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "data/results", "data/diagnostics"],
-                            capture_output=True, text=True)
+    listed = subprocess.run(
+        ["git", "-C", str(ROOT), "ls-files", "data/results", "data/diagnostics"], capture_output=True, text=True
+    )
     if listed.returncode == 0 and listed.stdout.strip():
         return [ROOT / name for name in listed.stdout.split() if name.endswith("/config.json")]
     return sorted((ROOT / "data").glob("results/*/*/*/seed*/config.json")) + sorted(
-        (ROOT / "data" / "diagnostics").glob("**/config.json"))
+        (ROOT / "data" / "diagnostics").glob("**/config.json")
+    )
 
 
 def _from_dict(saved: dict) -> TrainConfig:
@@ -148,17 +172,20 @@ def test_every_committed_configuration_validates():
         _from_dict(json.loads(path.read_text())).validate()
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"length": -1}, "length must be an integer >= 0"),
-    ({"length": 2.5}, "length must be an integer >= 0"),
-    ({"length": 3, "delta": math.nan}, "delta must be a finite number in (0, 1]"),
-    ({"length": 3, "delta": 0.0}, "delta must be a finite number in (0, 1]"),
-    ({"length": 3, "delta": math.inf, "kind": "linear", "horizon": 4}, "delta must be a finite number in (0, 1]"),
-    ({"length": 3, "kind": "linear", "horizon": 0}, "horizon must be an integer >= 1"),
-    ({"length": 3, "kind": "linear", "horizon": 2.5}, "horizon must be an integer >= 1"),
-    ({"length": 3, "kind": "linear"}, "linear labels need the episode horizon"),
-    ({"length": 3, "kind": "cosine"}, "unknown label kind 'cosine'"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"length": -1}, "length must be an integer >= 0"),
+        ({"length": 2.5}, "length must be an integer >= 0"),
+        ({"length": 3, "delta": math.nan}, "delta must be a finite number in (0, 1]"),
+        ({"length": 3, "delta": 0.0}, "delta must be a finite number in (0, 1]"),
+        ({"length": 3, "delta": math.inf, "kind": "linear", "horizon": 4}, "delta must be a finite number in (0, 1]"),
+        ({"length": 3, "kind": "linear", "horizon": 0}, "horizon must be an integer >= 1"),
+        ({"length": 3, "kind": "linear", "horizon": 2.5}, "horizon must be an integer >= 1"),
+        ({"length": 3, "kind": "linear"}, "linear labels need the episode horizon"),
+        ({"length": 3, "kind": "cosine"}, "unknown label kind 'cosine'"),
+    ],
+)
 def test_bad_label_arguments_are_refused(kwargs, message):
     with pytest.raises(ValueError) as error:
         proximity_labels(**kwargs)
@@ -166,20 +193,28 @@ def test_bad_label_arguments_are_refused(kwargs, message):
 
 
 def _train_cli(*flags: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "goalprox_tutorial", "train", *TINY_FLAGS, "--quiet", *flags],
-                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "goalprox_tutorial", "train", *TINY_FLAGS, "--quiet", *flags],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
 
 
-@pytest.mark.parametrize("flags, message", [
-    (["--ppo-gamma", "2"], "ppo.gamma must be in (0, 1], got 2.0"),
-    (["--lr-schedule-steps", "-5"], "lr_schedule_steps must be an integer >= 0, got -5"),
-    (["--noise", "1.75"], "navigation has no noise knob (its knob is coverage); got noise=1.75"),
-    (["--task", "fetch_push", "--coverage", "0.5"], "fetch_push has no coverage knob"),
-    (["--seed", "999999999"], "seed must be an integer in [0, 214748), got 999999999"),
-    (["--eval-interval", "0"], "eval_interval must be an integer >= 1, got 0"),
-    (["--ppo-minibatches", "0"], "ppo.minibatches must be an integer >= 1, got 0"),
-    (["--ppo-learning-rate", "nan"], "ppo.learning_rate must be a finite number > 0, got nan"),
-])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--ppo-gamma", "2"], "ppo.gamma must be in (0, 1], got 2.0"),
+        (["--lr-schedule-steps", "-5"], "lr_schedule_steps must be an integer >= 0, got -5"),
+        (["--noise", "1.75"], "navigation has no noise knob (its knob is coverage); got noise=1.75"),
+        (["--task", "fetch_push", "--coverage", "0.5"], "fetch_push has no coverage knob"),
+        (["--seed", "999999999"], "seed must be an integer in [0, 214748), got 999999999"),
+        (["--eval-interval", "0"], "eval_interval must be an integer >= 1, got 0"),
+        (["--ppo-minibatches", "0"], "ppo.minibatches must be an integer >= 1, got 0"),
+        (["--ppo-learning-rate", "nan"], "ppo.learning_rate must be a finite number > 0, got nan"),
+    ],
+)
 def test_cli_refuses_a_bad_setting_in_one_line(tmp_path, flags, message):
     done = _train_cli(*flags, "--out", str(tmp_path / "run"))
     assert done.returncode != 0 and message in done.stderr and "Traceback" not in done.stderr
@@ -196,13 +231,18 @@ def test_cli_refuses_an_out_that_is_a_file(tmp_path):
     assert done.returncode != 0 and done.stderr.strip() == f"error: Not a directory ({existing / 'run'})"
 
 
-@pytest.mark.parametrize("error, message", [
-    (PermissionError(errno.EACCES, "Permission denied", "/srv/runs/x"), "error: Permission denied (/srv/runs/x)"),
-    (IsADirectoryError(errno.EISDIR, "Is a directory", "/srv/runs/.x.png.a1b2c3d4", "/srv/runs/x.png"),
-     "error: Is a directory (/srv/runs/x.png)"),  # atomic_write's temporary file named as the file it writes
-    (OSError(errno.ENOSPC, "No space left on device"), "error: No space left on device (OUT)"),  # no file: --out
-    (FileNotFoundError("no demonstration set at somewhere"), "error: no demonstration set at somewhere"),
-])
+@pytest.mark.parametrize(
+    "error, message",
+    [
+        (PermissionError(errno.EACCES, "Permission denied", "/srv/runs/x"), "error: Permission denied (/srv/runs/x)"),
+        (
+            IsADirectoryError(errno.EISDIR, "Is a directory", "/srv/runs/.x.png.a1b2c3d4", "/srv/runs/x.png"),
+            "error: Is a directory (/srv/runs/x.png)",
+        ),  # atomic_write's temporary file named as the file it writes
+        (OSError(errno.ENOSPC, "No space left on device"), "error: No space left on device (OUT)"),  # no file: --out
+        (FileNotFoundError("no demonstration set at somewhere"), "error: no demonstration set at somewhere"),
+    ],
+)
 def test_cli_turns_os_errors_into_one_line(monkeypatch, tmp_path, error, message):
     def fail(args, argv):
         raise error
@@ -215,8 +255,21 @@ def test_cli_turns_os_errors_into_one_line(monkeypatch, tmp_path, error, message
 
 def test_cli_plot_into_a_missing_directory_names_it(tmp_path):
     missing = tmp_path / "nonexistent_dir"
-    done = subprocess.run([sys.executable, "-m", "goalprox_tutorial", "plot", "--results",
-                           str(ROOT / "data" / "results" / "navigation"), "--out", str(missing / "x.png")],
-                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "goalprox_tutorial",
+            "plot",
+            "--results",
+            str(ROOT / "data" / "results" / "navigation"),
+            "--out",
+            str(missing / "x.png"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert done.returncode != 0 and "Traceback" not in done.stderr
     assert done.stderr.strip() == f"error: No such file or directory ({missing})"

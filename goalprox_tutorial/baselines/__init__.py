@@ -30,7 +30,9 @@ TRAINERS = {"bc": train_bc, "bco": train_bco, "sqil": train_sqil}
 
 
 def train_without_ppo(
-    config: TrainConfig, out_dir: str | os.PathLike | None = None, progress: bool = True,
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
     on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
     command: str = "goalprox_tutorial.training.train(...)",
 ) -> TrainResult:

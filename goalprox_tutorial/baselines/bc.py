@@ -42,8 +42,12 @@ def policy_network(config: TrainConfig) -> ActorCritic:
     """The PPO methods' policy network, with the settings of ``config``."""
     spec = get_task(config.task)
     return ActorCritic(
-        spec.state_shape, spec.action_space, encoder=config.encoder,
-        shared_encoder=config.shared_encoder, normalize_obs=config.normalize_obs, heads=config.policy_heads,
+        spec.state_shape,
+        spec.action_space,
+        encoder=config.encoder,
+        shared_encoder=config.shared_encoder,
+        normalize_obs=config.normalize_obs,
+        heads=config.policy_heads,
     )
 
 
@@ -73,9 +77,17 @@ class CloningResult:
 
 
 def behavioural_cloning(
-    model: ActorCritic, train_states: torch.Tensor, train_actions: torch.Tensor,
-    validation_states: torch.Tensor, validation_actions: torch.Tensor, lr: float, batch_size: int,
-    patience: int, max_epochs: int, generator: torch.Generator, progress: bool = False,
+    model: ActorCritic,
+    train_states: torch.Tensor,
+    train_actions: torch.Tensor,
+    validation_states: torch.Tensor,
+    validation_actions: torch.Tensor,
+    lr: float,
+    batch_size: int,
+    patience: int,
+    max_epochs: int,
+    generator: torch.Generator,
+    progress: bool = False,
 ) -> CloningResult:
     """Minimise -log pi(a|s) on the training pairs (N, *state), (N,) until the validation loss
     has not fallen for ``patience`` epochs; ``model`` ends with the weights of its best epoch."""
@@ -112,8 +124,14 @@ def behavioural_cloning(
 
 
 def clone(
-    model: ActorCritic, states: torch.Tensor, actions: torch.Tensor, trajectory: torch.Tensor,
-    split: tuple[np.ndarray, np.ndarray], config: TrainConfig, generator: torch.Generator, progress: bool = False,
+    model: ActorCritic,
+    states: torch.Tensor,
+    actions: torch.Tensor,
+    trajectory: torch.Tensor,
+    split: tuple[np.ndarray, np.ndarray],
+    config: TrainConfig,
+    generator: torch.Generator,
+    progress: bool = False,
 ) -> dict[str, float]:
     """BC of ``model`` on transitions (K, *state), (K,) of trajectories ``trajectory`` (K,), split
     by trajectory into (training, validation) indices ``split``, with ``config``'s settings.
@@ -123,18 +141,31 @@ def clone(
     if config.normalize_obs:  # statistics of the training states, frozen from then on
         model.obs_rms.update(states[train_mask].float())
     result = behavioural_cloning(
-        model, states[train_mask], actions[train_mask], states[validation_mask], actions[validation_mask],
-        config.bc_lr, config.bc_batch_size, config.bc_patience, config.bc_max_epochs, generator, progress,
+        model,
+        states[train_mask],
+        actions[train_mask],
+        states[validation_mask],
+        actions[validation_mask],
+        config.bc_lr,
+        config.bc_batch_size,
+        config.bc_patience,
+        config.bc_max_epochs,
+        generator,
+        progress,
     )
     best = result.history[result.best_epoch]
     return {
-        "bc/epochs": len(result.history) - 1, "bc/best_epoch": result.best_epoch,
-        "bc/train_loss": best["train_loss"], "bc/validation_loss": best["validation_loss"],
+        "bc/epochs": len(result.history) - 1,
+        "bc/best_epoch": result.best_epoch,
+        "bc/train_loss": best["train_loss"],
+        "bc/validation_loss": best["validation_loss"],
     }
 
 
 def train_bc(
-    config: TrainConfig, out_dir: str | os.PathLike | None = None, progress: bool = True,
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
     on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
     command: str = "goalprox_tutorial.baselines.bc.train_bc(...)",
 ) -> TrainResult:

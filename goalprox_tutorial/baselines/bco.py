@@ -98,6 +98,7 @@ class InverseDynamics(nn.Module):
 
     def infer(self, states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
         """The most likely action of each transition: (B,) discrete, (B, action_dim) continuous."""
+
         def predict(pairs: torch.Tensor) -> torch.Tensor:
             outputs = self.network(pairs)
             return outputs.argmax(-1) if self.discrete else self.executed(outputs)
@@ -111,8 +112,13 @@ def moved(states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
 
 
 def inverse_update(
-    model: InverseDynamics, optimizer: torch.optim.Optimizer, states: torch.Tensor, actions: torch.Tensor,
-    next_states: torch.Tensor, batch_size: int, generator: torch.Generator,
+    model: InverseDynamics,
+    optimizer: torch.optim.Optimizer,
+    states: torch.Tensor,
+    actions: torch.Tensor,
+    next_states: torch.Tensor,
+    batch_size: int,
+    generator: torch.Generator,
 ) -> dict[str, float]:
     """One pass over transitions (K, *state), (K,) or (K, action_dim), (K, *state) in random
     minibatches: cross-entropy for discrete actions, squared error to the executed (clipped)
@@ -143,14 +149,17 @@ def inverse_update(
 
 
 def train_bco(
-    config: TrainConfig, out_dir: str | os.PathLike | None = None, progress: bool = True,
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
     on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
     command: str = "goalprox_tutorial.baselines.bco.train_bco(...)",
 ) -> TrainResult:
     """BCO(alpha) within ``config.total_steps`` environment steps; writes the files of ``training.train``."""
     if config.bco_pre_steps < 1 or config.bco_alpha < 0:
-        raise ValueError(f"BCO needs bco_pre_steps >= 1 and bco_alpha >= 0, got {config.bco_pre_steps}, "
-                         f"{config.bco_alpha}")
+        raise ValueError(
+            f"BCO needs bco_pre_steps >= 1 and bco_alpha >= 0, got {config.bco_pre_steps}, {config.bco_alpha}"
+        )
     run = start_run(config, out_dir, command, on_evaluation)
     demos = load_training_demos(config).without_actions()  # learning from observation
     expert = expert_transitions(demos)
@@ -167,25 +176,34 @@ def train_bco(
     round_rollouts, done = math.ceil(config.bco_pre_steps / steps_per_rollout), 0
     explorer: Policy = UniformPolicy(spec.action_space)
     run.evaluate(model, 0, {})
-    bar = tqdm(total=budget * steps_per_rollout, desc=f"bco {config.task}", unit="step", unit_scale=True,
-               disable=not progress)
+    bar = tqdm(
+        total=budget * steps_per_rollout, desc=f"bco {config.task}", unit="step", unit_scale=True, disable=not progress
+    )
     while round_rollouts > 0 and done < budget:
         round_rollouts = min(round_rollouts, budget - done)  # the last round may be cut short
         inverse_logs, successes, episodes = [], 0, 0
         with run.autocast:
             for _ in range(round_rollouts):  # play, and train I on each rollout as it arrives
                 rollout, obs = collect_rollout(env, explorer, obs, config.num_steps)
-                inverse_logs.append(inverse_update(
-                    inverse, optimizer, rollout.states.flatten(0, 1), rollout.actions.flatten(0, 1),
-                    rollout.next_states().flatten(0, 1), config.bco_inverse_batch_size, run.generator,
-                ))
+                inverse_logs.append(
+                    inverse_update(
+                        inverse,
+                        optimizer,
+                        rollout.states.flatten(0, 1),
+                        rollout.actions.flatten(0, 1),
+                        rollout.next_states().flatten(0, 1),
+                        config.bco_inverse_batch_size,
+                        run.generator,
+                    )
+                )
                 successes, episodes = successes + int(rollout.terminated.sum()), episodes + int(rollout.dones.sum())
                 bar.update(steps_per_rollout)
             done += round_rollouts
             inferred = inverse.infer(expert.states, expert.next_states)
             logs = clone(model, expert.states, inferred, expert.trajectory, split, config, run.generator)
         logs = {
-            "train/success_rate": successes / max(episodes, 1), "train/episodes": episodes,
+            "train/success_rate": successes / max(episodes, 1),
+            "train/episodes": episodes,
             **{f"bco/inverse_{key}": float(np.mean([entry[key] for entry in inverse_logs])) for key in inverse_logs[0]},
             **logs,
         }

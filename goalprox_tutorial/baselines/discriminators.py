@@ -105,7 +105,10 @@ class DiscriminatorReward(RewardSource):
         input_shape = tuple(self.expert_inputs.shape[1:])
         grid = len(input_shape) == 3
         self.network = EnsembleNetwork(
-            input_shape, members=1, hidden=(64,) if grid else (64, 64), encoder=config.proximity_encoder,
+            input_shape,
+            members=1,
+            hidden=(64,) if grid else (64, 64),
+            encoder=config.proximity_encoder,
             activation=nn.ReLU if grid else nn.Tanh,
         )
         if config.spectral_norm:
@@ -119,8 +122,11 @@ class DiscriminatorReward(RewardSource):
     def agent_inputs(self, rollout: Rollout) -> torch.Tensor:
         """D's inputs for every transition of ``rollout``, (T * N, *input), with the true s'."""
         return discriminator_inputs(
-            self.method, rollout.states.flatten(0, 1), rollout.next_states().flatten(0, 1),
-            rollout.actions.flatten(0, 1), self.num_actions,
+            self.method,
+            rollout.states.flatten(0, 1),
+            rollout.next_states().flatten(0, 1),
+            rollout.actions.flatten(0, 1),
+            self.num_actions,
         )
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:

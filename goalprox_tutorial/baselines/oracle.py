@@ -17,5 +17,3 @@ class BFSOracleReward(RewardSource):
         distance = lambda states: torch.as_tensor(distances_from_states(states.numpy())).float()  # noqa: E731
         now, following = evaluate_states(distance, rollout)
         return (now - following) / 10.0, {}
-
-

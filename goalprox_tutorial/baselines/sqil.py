@@ -77,8 +77,9 @@ class TransitionBuffer:
         self.data: dict[str, torch.Tensor] = {}  # allocated at the first ``add``
         self.size, self._next = 0, 0
 
-    def add(self, states: torch.Tensor, actions: torch.Tensor, next_states: torch.Tensor,
-            terminated: torch.Tensor) -> None:
+    def add(
+        self, states: torch.Tensor, actions: torch.Tensor, next_states: torch.Tensor, terminated: torch.Tensor
+    ) -> None:
         """Append transitions: states, next_states (B, *state), actions (B,), terminated (B,) bool."""
         batch = {"states": states, "actions": actions, "next_states": next_states, "terminated": terminated}
         batch = {name: value[-self.capacity :] for name, value in batch.items()}
@@ -124,7 +125,10 @@ def sqil_loss(
     q_taken = q_network(batch["states"]).gather(1, batch["actions"].long()[:, None])[:, 0]
     with torch.no_grad():
         targets = soft_bellman_targets(
-            target_network(batch["next_states"]), batch["rewards"], batch["terminated"], gamma,
+            target_network(batch["next_states"]),
+            batch["rewards"],
+            batch["terminated"],
+            gamma,
             target_network.temperature,
         )
     return F.mse_loss(q_taken, targets), q_taken.detach()
@@ -138,7 +142,9 @@ def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 
 def train_sqil(
-    config: TrainConfig, out_dir: str | os.PathLike | None = None, progress: bool = True,
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
     on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
     command: str = "goalprox_tutorial.baselines.sqil.train_sqil(...)",
 ) -> TrainResult:
@@ -166,8 +172,13 @@ def train_sqil(
     run.evaluate(q_network, 0, {})
     window: dict[str, list[float]] = {"losses/sqil": [], "sqil/q_expert": [], "sqil/q_agent": []}
     successes = episodes = 0
-    bar = tqdm(total=batched_steps * config.num_envs, desc=f"sqil {config.task}", unit="step", unit_scale=True,
-               disable=not progress)
+    bar = tqdm(
+        total=batched_steps * config.num_envs,
+        desc=f"sqil {config.task}",
+        unit="step",
+        unit_scale=True,
+        disable=not progress,
+    )
     for step in range(1, batched_steps + 1):
         with run.autocast:
             rollout, obs = collect_rollout(env, q_network, obs, 1)  # one step of every environment

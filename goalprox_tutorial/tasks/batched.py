@@ -80,9 +80,7 @@ class BatchedTaskEnv(VectorEnv):
 
     # --- shared ----------------------------------------------------------------------------------
 
-    def reset(
-        self, *, seed: int | list[int] | None = None, options: dict | None = None
-    ) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Start a new episode in every copy. Returns obs (num_envs, *state) and an empty info."""
         if seed is None:
             if self._needs_reset:  # never seeded: draw fresh entropy, as gymnasium does
@@ -177,9 +175,13 @@ class SingleTaskEnv(gym.Env):
             raise RuntimeError("the episode is over: call reset()")
         obs, reward, terminated, truncated, info = self._batch.step(np.asarray(action)[None])
         self._episode_over = bool(terminated[0] or truncated[0])
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), {
-            key: bool(value[0]) for key, value in info.items()
-        }
+        return (
+            obs[0],
+            float(reward[0]),
+            bool(terminated[0]),
+            bool(truncated[0]),
+            {key: bool(value[0]) for key, value in info.items()},
+        )
 
     def render(self) -> np.ndarray | None:
         return self._render() if self.render_mode == "rgb_array" else None

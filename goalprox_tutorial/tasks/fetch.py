@@ -43,14 +43,24 @@ from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 
 ROBOT_JOINTS = (
-    "robot0:torso_lift_joint", "robot0:shoulder_pan_joint", "robot0:shoulder_lift_joint",
-    "robot0:upperarm_roll_joint", "robot0:elbow_flex_joint", "robot0:forearm_roll_joint",
-    "robot0:wrist_flex_joint", "robot0:wrist_roll_joint", "robot0:r_gripper_finger_joint",
+    "robot0:torso_lift_joint",
+    "robot0:shoulder_pan_joint",
+    "robot0:shoulder_lift_joint",
+    "robot0:upperarm_roll_joint",
+    "robot0:elbow_flex_joint",
+    "robot0:forearm_roll_joint",
+    "robot0:wrist_flex_joint",
+    "robot0:wrist_roll_joint",
+    "robot0:r_gripper_finger_joint",
     "robot0:l_gripper_finger_joint",
 )
 STATE_LAYOUT = (
-    "goal_minus_object_x", "goal_minus_object_y", "goal_minus_object_z",
-    "gripper_minus_object_x", "gripper_minus_object_y", "gripper_minus_object_z",
+    "goal_minus_object_x",
+    "goal_minus_object_y",
+    "goal_minus_object_z",
+    "gripper_minus_object_x",
+    "gripper_minus_object_y",
+    "gripper_minus_object_z",
     *(name.removeprefix("robot0:").removesuffix("_joint") for name in ROBOT_JOINTS),
 )
 STATE_SHAPE = (len(STATE_LAYOUT),)  # (16,)
@@ -147,7 +157,12 @@ class FetchPhysics:
             ctrl = np.zeros((n, 0))
         control = np.concatenate([ctrl, mocap_pos, mocap_quat], axis=1)[:, None, :]
         out, readings = rollout.rollout(
-            self.model, self.data, states, control, control_spec=self.control_spec, nstep=SUBSTEPS,
+            self.model,
+            self.data,
+            states,
+            control,
+            control_spec=self.control_spec,
+            nstep=SUBSTEPS,
         )
         new_states, new_sensors = out[:, -1].copy(), readings[:, -1].copy()
         if self.variant.block_gripper:
@@ -161,7 +176,11 @@ def physics(name: str) -> FetchPhysics:
 
 
 def sample_episodes(
-    seeds: np.ndarray, episodes: np.ndarray, noise: float, gripper_start: np.ndarray, block_height: float,
+    seeds: np.ndarray,
+    episodes: np.ndarray,
+    noise: float,
+    gripper_start: np.ndarray,
+    block_height: float,
     goal_height: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Block (x, y) (N, 2) and goal (x, y, z) (N, 3) of episode ``episodes[i]`` of seed ``seeds[i]``."""
@@ -221,8 +240,14 @@ class FetchVecEnv(BatchedTaskEnv):
 
     def _start_episodes(self, which: np.ndarray) -> None:
         p = self.physics
-        block, goal = sample_episodes(self._seeds[which], self._episodes[which], self.noise, p.initial_gripper,
-                                      p.block_height, self.variant.goal_height)
+        block, goal = sample_episodes(
+            self._seeds[which],
+            self._episodes[which],
+            self.noise,
+            p.initial_gripper,
+            p.block_height,
+            self.variant.goal_height,
+        )
         states, sensors = np.tile(p.initial_state, (len(block), 1)), np.tile(p.initial_sensors, (len(block), 1))
         states[:, [p.object_qpos, p.object_qpos + 1]] = block
         sensors[:, 3:5] = block  # the block's site is its centre
@@ -239,8 +264,9 @@ class FetchVecEnv(BatchedTaskEnv):
     def observe(self) -> np.ndarray:
         """The states (num_envs, 16) of ``STATE_LAYOUT``."""
         joints = self.states[:, self.physics.robot_qpos]
-        return np.concatenate([self.goal - self.object_pos, self.gripper_pos - self.object_pos, joints],
-                              axis=1).astype(np.float32)
+        return np.concatenate([self.goal - self.object_pos, self.gripper_pos - self.object_pos, joints], axis=1).astype(
+            np.float32
+        )
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         """Move every gripper by ``actions`` (num_envs, action_dim) in [-1, 1] (clipped); the block
@@ -255,8 +281,9 @@ class FetchEnv(SingleTaskEnv):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
-    def __init__(self, variant: str, noise: float = 1.0, max_steps: int | None = None,
-                 render_mode: str | None = None) -> None:
+    def __init__(
+        self, variant: str, noise: float = 1.0, max_steps: int | None = None, render_mode: str | None = None
+    ) -> None:
         super().__init__(FetchVecEnv(variant, 1, noise, max_steps, autoreset_mode=AutoresetMode.DISABLED), render_mode)
 
     def _render(self) -> np.ndarray:

@@ -52,16 +52,19 @@ from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 from goalprox_tutorial.tasks.navigation import validate_coverage
 
 # gymnasium-robotics.envs.maze.maps.MEDIUM_MAZE (1 = wall), copied so the task is readable here
-MAZE_MAP = np.array([
-    [1, 1, 1, 1, 1, 1, 1, 1],
-    [1, 0, 0, 1, 1, 0, 0, 1],
-    [1, 0, 0, 1, 0, 0, 0, 1],
-    [1, 1, 0, 0, 0, 1, 1, 1],
-    [1, 0, 0, 1, 0, 0, 0, 1],
-    [1, 0, 1, 0, 0, 1, 0, 1],
-    [1, 0, 0, 0, 1, 0, 0, 1],
-    [1, 1, 1, 1, 1, 1, 1, 1],
-], dtype=np.int64)
+MAZE_MAP = np.array(
+    [
+        [1, 1, 1, 1, 1, 1, 1, 1],
+        [1, 0, 0, 1, 1, 0, 0, 1],
+        [1, 0, 0, 1, 0, 0, 0, 1],
+        [1, 1, 0, 0, 0, 1, 1, 1],
+        [1, 0, 0, 1, 0, 0, 0, 1],
+        [1, 0, 1, 0, 0, 1, 0, 1],
+        [1, 0, 0, 0, 1, 0, 0, 1],
+        [1, 1, 1, 1, 1, 1, 1, 1],
+    ],
+    dtype=np.int64,
+)
 FREE_CELLS = np.argwhere(MAZE_MAP == 0)  # (26, 2) of (row, col), row-major
 NUM_FREE_CELLS = len(FREE_CELLS)
 STATE_LAYOUT = ("x", "y", "vx", "vy", "goal_x", "goal_y")
@@ -203,8 +206,11 @@ class Maze2DVecEnv(BatchedTaskEnv):
     def params(self) -> dict[str, Any]:
         """The parameters that define this task, as stored with demonstrations."""
         return {
-            "coverage": self.coverage, "max_steps": self.max_steps, "terminate_on_success": self.terminate_on_success,
-            "coverage_seeds": list(COVERAGE_SEEDS), "success_distance": SUCCESS_DISTANCE,
+            "coverage": self.coverage,
+            "max_steps": self.max_steps,
+            "terminate_on_success": self.terminate_on_success,
+            "coverage_seeds": list(COVERAGE_SEEDS),
+            "success_distance": SUCCESS_DISTANCE,
         }
 
     def _allocate(self) -> None:
@@ -242,7 +248,10 @@ class Maze2DEnv(SingleTaskEnv):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(
-        self, coverage: float = 1.0, max_steps: int = DEFAULT_MAX_STEPS, terminate_on_success: bool = False,
+        self,
+        coverage: float = 1.0,
+        max_steps: int = DEFAULT_MAX_STEPS,
+        terminate_on_success: bool = False,
         render_mode: str | None = None,
     ) -> None:
         batch = Maze2DVecEnv(1, coverage, max_steps, terminate_on_success, autoreset_mode=AutoresetMode.DISABLED)

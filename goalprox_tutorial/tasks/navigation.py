@@ -269,7 +269,5 @@ def states_for_every_agent_cell(walls: np.ndarray, goal: np.ndarray) -> tuple[np
     (256, 2) -- the cell equal to the goal gives the final (goal-reached) state. For heatmaps.
     """
     count = NUM_ROOM_CELLS
-    states = render_states(
-        np.broadcast_to(walls, (count, *walls.shape)), ROOM_CELLS, np.broadcast_to(goal, (count, 2))
-    )
+    states = render_states(np.broadcast_to(walls, (count, *walls.shape)), ROOM_CELLS, np.broadcast_to(goal, (count, 2)))
     return states, ROOM_CELLS

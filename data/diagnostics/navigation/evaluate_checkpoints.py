@@ -24,8 +24,14 @@ from goalprox_tutorial.tasks import get_task
 def load_policy(run: Path) -> tuple[ActorCritic, dict]:
     config = json.loads((run / "config.json").read_text())
     spec = get_task(config["task"])
-    model = ActorCritic(spec.state_shape, spec.action_space, config["encoder"], config["shared_encoder"],
-                        config["normalize_obs"], config.get("policy_heads", "paper"))
+    model = ActorCritic(
+        spec.state_shape,
+        spec.action_space,
+        config["encoder"],
+        config["shared_encoder"],
+        config["normalize_obs"],
+        config.get("policy_heads", "paper"),
+    )
     model.load_state_dict(torch.load(run / "checkpoint.pt", weights_only=True)["policy"])
     return model.eval(), config
 
@@ -37,16 +43,25 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     lengths = (50, 100)
-    print("| run | trained with episodes of | " + " | ".join(
-        f"{p} at {n} steps" for n in lengths for p in ("stochastic", "deterministic")) + " |")
+    print(
+        "| run | trained with episodes of | "
+        + " | ".join(f"{p} at {n} steps" for n in lengths for p in ("stochastic", "deterministic"))
+        + " |"
+    )
     print("|---|---|" + "---|" * 2 * len(lengths))
     for run in args.runs:
         model, config = load_policy(run)
         cells = []
         for max_steps in lengths:
             for deterministic in (False, True):
-                completion = goal_completion(model, "navigation", {"max_steps": max_steps, "coverage": 1.0},
-                                             args.episodes, deterministic, config["seed"])
+                completion = goal_completion(
+                    model,
+                    "navigation",
+                    {"max_steps": max_steps, "coverage": 1.0},
+                    args.episodes,
+                    deterministic,
+                    config["seed"],
+                )
                 cells.append(f"{completion:.3f}")
         print(f"| `{run}` | {config['max_steps']} steps | " + " | ".join(cells) + " |")
 

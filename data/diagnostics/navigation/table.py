@@ -50,9 +50,11 @@ def main() -> None:
         final = folder / "final.json"
         info = json.loads(final.read_text()) if final.is_file() else {}
         flags = run_flags(info["command"]) if "command" in info else "(running)"
-        print(f"| `{folder.relative_to(HERE)}` | {info.get('commit', '?')[:7]} | `{flags}` | "
-              f"{at(rows, 1_000_000, 'goal_completion')} | {at(rows, 2_000_000, 'goal_completion')} | "
-              f"{at(rows, 1_000_000, 'train_goal_completion')} | {at(rows, 2_000_000, 'train_goal_completion')} |")
+        print(
+            f"| `{folder.relative_to(HERE)}` | {info.get('commit', '?')[:7]} | `{flags}` | "
+            f"{at(rows, 1_000_000, 'goal_completion')} | {at(rows, 2_000_000, 'goal_completion')} | "
+            f"{at(rows, 1_000_000, 'train_goal_completion')} | {at(rows, 2_000_000, 'train_goal_completion')} |"
+        )
 
 
 if __name__ == "__main__":

@@ -46,8 +46,9 @@ def episodes(model, episodes: int, seed: int, deterministic: bool = False) -> di
 @torch.no_grad()
 def proximity_quality(run: Path, config: dict, goal_cells: np.ndarray, layouts: int = 40) -> tuple[float, float]:
     """Correlation of the final ensemble mean with 0.95^d, and P(clipped f rises | one step closer)."""
-    ensemble = ProximityEnsemble(nav.STATE_SHAPE, config["ensemble_size"], config["proximity_encoder"],
-                                 config.get("proximity_head", "paper"))
+    ensemble = ProximityEnsemble(
+        nav.STATE_SHAPE, config["ensemble_size"], config["proximity_encoder"], config.get("proximity_head", "paper")
+    )
     ensemble.load_state_dict(torch.load(run / "checkpoint.pt", weights_only=True)["reward_source"]["ensemble"])
     predicted, ideal, rises = [], [], []
     rng = np.random.default_rng(1)
@@ -59,7 +60,7 @@ def proximity_quality(run: Path, config: dict, goal_cells: np.ndarray, layouts: 
         f = ensemble_stats(ensemble(torch.as_tensor(grid_states))).mean.clamp(0, 1).numpy()
         d = shortest_distances(walls[None], goal[None])[0][cells[:, 0], cells[:, 1]]
         predicted.append(f)
-        ideal.append(0.95 ** d)
+        ideal.append(0.95**d)
         value = {tuple(c): (fi, di) for c, fi, di in zip(cells, f, d)}
         for (r, c), (fi, di) in value.items():  # every move to a neighbour one step closer
             for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
@@ -76,21 +77,33 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    print("| run | all | start and goal covered | goal covered, start not | goal held out | "
-          "distance <= 10 | 11-20 | > 20 | f vs 0.95^d: corr. covered / held out | P(f rises when closer) "
-          "covered / held out |")
+    print(
+        "| run | all | start and goal covered | goal covered, start not | goal held out | "
+        "distance <= 10 | 11-20 | > 20 | f vs 0.95^d: corr. covered / held out | P(f rises when closer) "
+        "covered / held out |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for run in args.runs:
         model, config = load_policy(run)
         e = episodes(model, args.episodes, config["seed"])
         s, d = e["success"], e["distance"]
-        groups = [np.ones_like(s), e["start_in"] & e["goal_in"], ~e["start_in"] & e["goal_in"], ~e["goal_in"],
-                  d <= 10, (d > 10) & (d <= 20), d > 20]
+        groups = [
+            np.ones_like(s),
+            e["start_in"] & e["goal_in"],
+            ~e["start_in"] & e["goal_in"],
+            ~e["goal_in"],
+            d <= 10,
+            (d > 10) & (d <= 20),
+            d > 20,
+        ]
         covered = nav.ROOM_CELLS[nav.coverage_cells(0.25)]
         held_out = np.array([c for c in nav.ROOM_CELLS if not (covered == c).all(1).any()])
         quality = [proximity_quality(run, config, cells) for cells in (covered, held_out)]
-        print(f"| `{run}` | " + " | ".join(f"{s[g].mean():.3f} (n={g.sum()})" for g in groups)
-              + f" | {quality[0][0]:.2f} / {quality[1][0]:.2f} | {quality[0][1]:.2f} / {quality[1][1]:.2f} |")
+        print(
+            f"| `{run}` | "
+            + " | ".join(f"{s[g].mean():.3f} (n={g.sum()})" for g in groups)
+            + f" | {quality[0][0]:.2f} / {quality[1][0]:.2f} | {quality[0][1]:.2f} / {quality[1][1]:.2f} |"
+        )
 
 
 if __name__ == "__main__":
