@@ -31,7 +31,8 @@ def main() -> None:
     parser.add_argument("--out", default=None, help="also write the run's files here")
     args = parser.parse_args()
 
-    config = TrainConfig.paper(
+    config = TrainConfig.for_task(
+        "navigation",
         coverage=0.25,
         seed=args.seed,
         total_steps=args.max_steps,

@@ -8,8 +8,9 @@
     python -m goalprox_tutorial plot --results data/results/navigation --out FIG.png
     python -m goalprox_tutorial summarize --task navigation
 
-``train`` takes every field of ``training.TrainConfig`` as a flag (``--ppo-learning-rate`` for
-the PPO fields); ``python -m goalprox_tutorial train --help`` lists them with their defaults.
+``train`` takes every field of ``config.TrainConfig`` as a flag (``--ppo-learning-rate`` for
+``ppo.learning_rate``); ``python -m goalprox_tutorial train --help`` lists them by section with
+their meaning, NAVIGATION defaults and choices.
 ``--method`` is one of goalprox, gaifo-s, gaifo, gail, bc, bco, sqil (and the bfs-oracle control).
 ``sweep`` runs one ``train`` process per (method, coverage, seed), one per CPU core by default,
 skips runs that have a ``final.json``, and passes any other flag (``--precision bf16``) to every run.
@@ -30,12 +31,13 @@ from pathlib import Path
 from typing import Any
 
 from goalprox_tutorial.artifacts import atomic_write
+from goalprox_tutorial.config import CHOICES, SECTIONS, field_help
 from goalprox_tutorial.demos import collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
-from goalprox_tutorial.ppo import PPOConfig
 from goalprox_tutorial.tasks import TASKS
 from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train
 
+_NOT_FLAGS = ("settings_of",)  # set by TrainConfig.for_task
 # train flags that a sweep sets for each run itself
 SWEEP_SETS = (
     "--task",
@@ -75,45 +77,46 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
     )
 
 
-def _add_dataclass_flags(parser: argparse.ArgumentParser, cls: type, prefix: str = "") -> None:
-    """One ``--flag`` per field of the frozen dataclass ``cls`` (booleans get ``--no-flag``).
+def _add_config_flags(parser: argparse.ArgumentParser) -> None:
+    """One ``--flag`` per field of ``TrainConfig`` and of its sections (``--proximity-lr`` for
+    ``proximity.lr``; booleans also get ``--no-flag``), with the field's comments as help.
 
-    Flags default to None (not given), so the task's own defaults (``TrainConfig.for_task``) apply;
-    the help shows NAVIGATION's.
+    Flags default to None (not given), so the task's own defaults (``TrainConfig.for_task``)
+    apply; the help shows NAVIGATION's and, for a field with a fixed set of values, the choices.
     """
-    defaults = cls()
-    for f in dataclasses.fields(cls):
-        if f.name == "ppo":  # nested: its fields get their own prefixed flags
-            continue
-        default = getattr(defaults, f.name)
-        flag = "--" + (prefix + f.name).replace("_", "-")
-        if isinstance(default, bool):
-            parser.add_argument(
-                flag,
-                dest=prefix + f.name,
-                action=argparse.BooleanOptionalAction,
-                default=None,
-                help=f"(NAVIGATION default: {default})",
-            )
-        else:
-            parser.add_argument(
-                flag, dest=prefix + f.name, type=type(default), default=None, help=f"(NAVIGATION default: {default})"
-            )
+    groups = [("", TrainConfig, TrainConfig(), parser)]
+    for name, section in SECTIONS.items():
+        group = parser.add_argument_group(name, section.__doc__)
+        groups.append((f"{name}.", section, getattr(TrainConfig(), name), group))
+    for prefix, cls, defaults, group in groups:
+        helps = field_help(cls)
+        for f in dataclasses.fields(cls):
+            if f.name in SECTIONS or f.name in _NOT_FLAGS:
+                continue
+            dest, default = prefix + f.name, getattr(defaults, f.name)
+            flag = "--" + dest.replace(".", "-").replace("_", "-")
+            text = f"{helps.get(f.name, '')} (NAVIGATION default: {default})".lstrip().replace("%", "%%")
+            if isinstance(default, bool):
+                group.add_argument(flag, dest=dest, action=argparse.BooleanOptionalAction, default=None, help=text)
+            else:
+                # choices are shown, not enforced here: TrainConfig.validate refuses a wrong one in one line
+                choices = CHOICES.get(dest)
+                metavar = "{" + ",".join(choices) + "}" if choices else f.name.upper()
+                group.add_argument(flag, dest=dest, type=type(default), default=None, metavar=metavar, help=text)
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """The ``train`` flags given, over the task's defaults."""
-    values: dict[str, Any] = vars(args)
-    given = lambda name: values.get(name) is not None  # noqa: E731
-    ppo = {f.name: values[f"ppo_{f.name}"] for f in dataclasses.fields(PPOConfig) if given(f"ppo_{f.name}")}
-    overrides = {
-        f.name: values[f.name]
-        for f in dataclasses.fields(TrainConfig)
-        if f.name not in ("ppo", "task") and given(f.name)
-    }
-    return TrainConfig.for_task(
-        values["task"] or TrainConfig.task, ppo=ppo, preset=values.get("preset") or "", **overrides
-    )
+    values: dict[str, Any] = {name: value for name, value in vars(args).items() if value is not None}
+    overrides: dict[str, Any] = {name: {} for name in SECTIONS}
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in SECTIONS:
+            for g in dataclasses.fields(SECTIONS[f.name]):
+                if f"{f.name}.{g.name}" in values:
+                    overrides[f.name][g.name] = values[f"{f.name}.{g.name}"]
+        elif f.name in values and f.name not in ("task", *_NOT_FLAGS):
+            overrides[f.name] = values[f.name]
+    return TrainConfig.for_task(values.get("task", TrainConfig.task), preset=values.get("preset", ""), **overrides)
 
 
 def _train(args: argparse.Namespace, argv: list[str]) -> None:
@@ -181,18 +184,20 @@ def _plot(args: argparse.Namespace, argv: list[str]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")  # files only, no display needed
-    from goalprox_tutorial.experiments import load_curves
+    from goalprox_tutorial.experiments import load_curves, paper_numbers
     from goalprox_tutorial.plotting import plot_sweep
 
     results = Path(args.results)
     curves = load_curves(results)
     if not curves:
         raise FileNotFoundError(f"no finished runs (with a final.json) under {results}")
+    reference = {setting: paper_numbers(results.name, setting) for setting in curves} if args.paper else None
     figure = plot_sweep(
         curves,
         args.key,
         colors={m: f"C{i}" for i, m in enumerate(METHODS)},
         title=f"{results.name}: {args.key.replace('_', ' ')}, mean ± std over seeds",
+        reference=reference,
     )
     buffer = io.BytesIO()
     figure.savefig(buffer, format=Path(args.out).suffix.lstrip(".") or "png", dpi=args.dpi)
@@ -232,8 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     demos.set_defaults(run=_demos)
 
     training = commands.add_parser("train", help="train one method (Algorithm 1 for goalprox and the discriminators)")
-    _add_dataclass_flags(training, TrainConfig)
-    _add_dataclass_flags(training, PPOConfig, prefix="ppo_")
+    _add_config_flags(training)
     training.add_argument(
         "--preset",
         choices=sorted(PRESETS),
@@ -285,6 +289,12 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", required=True, help="image file (.png, .pdf, .svg)")
     plot.add_argument("--key", default="goal_completion", help="metric to draw (default: goal_completion)")
     plot.add_argument("--dpi", type=int, default=120)
+    plot.add_argument(
+        "--paper",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="mark the paper's goal completion at 5M steps (Figure 5, data/paper/figure5.json) on each panel",
+    )
     plot.set_defaults(run=_plot)
 
     summarize = commands.add_parser("summarize", help="table of final results under data/results")

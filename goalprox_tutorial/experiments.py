@@ -4,12 +4,14 @@ a named variant of a method (a preset or an ablation, ``TrainConfig.variant``) l
 
 Each run directory holds what ``training.train`` writes: ``metrics.csv``, ``config.json``,
 ``final.json`` (and an uncommitted ``checkpoint.pt``); a sweep adds the run's ``train.log``.
-Plots and notebooks read only these files.
+Plots and notebooks read only these files; ``config_from_json`` reads a run's ``config.json`` of any
+version of the package back into a ``TrainConfig``.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -17,25 +19,17 @@ from typing import Any
 
 import numpy as np
 
-from goalprox_tutorial.config import METHODS
+from goalprox_tutorial.config import METHODS, SECTIONS, TrainConfig, setting_name  # noqa: F401 (re-exported)
 from goalprox_tutorial.tasks import get_task
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
+# the paper's numbers that README, notebooks and plots compare with, read off its Figure 5
+PAPER_NUMBERS = RESULTS_ROOT.parent / "paper" / "figure5.json"
 
 
 def run_dir(task: str, setting: str, method: str, seed: int, root: Path = RESULTS_ROOT) -> Path:
     """Where one run lives; ``setting`` is e.g. ``"cov0.25"`` or ``"noise1.75"``."""
     return root / task / setting / method / f"seed{seed}"
-
-
-def coverage_setting(coverage: float) -> str:
-    """The setting name of a coverage, ``"cov0.25"`` (as ``TrainConfig.setting`` spells it)."""
-    return f"cov{float(coverage)}"
-
-
-def setting_name(knob: str, value: float) -> str:
-    """``"cov0.25"`` for coverage 0.25, ``"noise1.75"`` for noise 1.75 (``TrainConfig.setting``)."""
-    return coverage_setting(value) if knob == "coverage" else f"noise{float(value)}"
 
 
 def read_metrics(directory: Path) -> list[dict[str, float]]:
@@ -72,6 +66,13 @@ def run_is_finished(directory: Path) -> bool:
     config = json.loads((directory / "config.json").read_text())
     knob = get_task(config["task"]).knob
     return all(final.get(key) == config.get(key) for key in ("task", "method", "seed", knob))
+
+
+def paper_numbers(task: str, setting: str) -> dict[str, float]:
+    """The paper's goal completion of each method at 5M steps (Figure 5, read off the curves,
+    about +-0.05) for ``task`` and ``setting`` (``"cov0.25"``); {} where the paper shows none."""
+    numbers = json.loads(PAPER_NUMBERS.read_text())["goal_completion"]
+    return dict(numbers.get(task, {}).get(setting, {}))
 
 
 def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:
@@ -155,3 +156,74 @@ def load_curves(task_dir: Path) -> dict[str, dict[str, list[list[dict[str, float
         if any(runs.values()):
             curves[setting_dir.name] = {m: [read_metrics(r) for r in found] for m, found in runs.items() if found}
     return curves
+
+
+# Renamed fields of config.json files written before the sections (flat names -> section.field)
+_FLAT_NAMES = {
+    "encoder": "policy.encoder",
+    "shared_encoder": "policy.shared_encoder",
+    "policy_heads": "policy.heads",
+    "normalize_obs": "policy.normalize_obs",
+    "proximity_encoder": ("proximity.encoder", "discriminator.encoder", "bco.inverse_encoder"),
+    "proximity_head": "proximity.head",
+    "proximity_lr": "proximity.lr",
+    "proximity_batch_size": "proximity.batch_size",
+    "proximity_loss": "proximity.loss",
+    "proximity_action_input": "proximity.action_input",
+    "proximity_update_first": "reward_update_first",
+    "clip_proximity": "proximity.clip",
+    "discriminator_lr": "discriminator.lr",
+    "discriminator_batch_size": "discriminator.batch_size",
+    "spectral_norm": "discriminator.spectral_norm",
+    **{
+        name: f"proximity.{name}"
+        for name in (
+            "ensemble_size",
+            "pretrain_epochs",
+            "online_update",
+            "online_samples",
+            "agent_buffer_size",
+            "agent_data",
+            "agent_sample_replacement",
+            "delta",
+            "label_kind",
+            "uncertainty_coef",
+            "uncertainty_unbiased",
+        )
+    },
+    **{f"bc_{name}": f"bc.{name}" for name in ("lr", "batch_size", "validation_fraction", "patience", "max_epochs")},
+    **{f"bco_{name}": f"bco.{name}" for name in ("pre_steps", "alpha", "inverse_lr", "inverse_batch_size")},
+    **{f"sqil_{name}": f"sqil.{name}" for name in ("lr", "batch_size", "temperature", "buffer_size", "target_tau")},
+}
+
+
+def recorded_settings(saved: dict[str, Any]) -> dict[str, Any]:
+    """The settings a run's ``config.json`` records, flat: ``{"seed": 0, "proximity.lr": 0.001, ...}``,
+    also for runs written before the sections (their flat names mapped to today's). Nothing is
+    filled in: a setting the file does not record is absent."""
+    flat: dict[str, Any] = {}
+    for name, value in saved.items():
+        if name in SECTIONS and isinstance(value, dict):
+            flat.update({f"{name}.{key}": item for key, item in value.items()})
+            continue
+        targets = _FLAT_NAMES.get(name, name)
+        flat.update({target: value for target in ((targets,) if isinstance(targets, str) else targets)})
+    if "sqil" not in saved and "ppo.gamma" in flat:  # SQIL discounted with PPO's gamma then
+        flat["sqil.gamma"] = flat["ppo.gamma"]
+    return flat
+
+
+def config_from_json(saved: dict[str, Any]) -> TrainConfig:
+    """The ``TrainConfig`` of a run's ``config.json`` (``recorded_settings``). Names this version
+    does not know are left out; settings the file does not record take today's defaults, which
+    may differ from what an old run used (``lr_schedule_steps`` before the 5M-step schedule)."""
+    values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
+    values.update({name: {} for name in SECTIONS})
+    run_fields = {f.name for f in dataclasses.fields(TrainConfig)} - set(SECTIONS)
+    for name, value in recorded_settings(saved).items():
+        section, _, key = name.rpartition(".")
+        if section in SECTIONS and key in {f.name for f in dataclasses.fields(SECTIONS[section])}:
+            values[section][key] = value
+        elif not section and key in run_fields:
+            values[key] = value
+    return TrainConfig.from_dict(values)

@@ -21,6 +21,8 @@ and fully connected layers are batched matrix products over a leading member axi
 
 from __future__ import annotations
 
+from typing import Callable
+
 import torch
 from torch import nn
 
@@ -68,6 +70,16 @@ def with_actions(states: torch.Tensor, actions: torch.Tensor, valid: torch.Tenso
     part = action_planes(actions, num_actions, states)
     mask = valid.reshape(len(valid), *[1] * (states.dim() - 1)).to(part.dtype)
     return torch.cat([states, part * mask], dim=-1)
+
+
+@torch.no_grad()
+def in_chunks(
+    fn: Callable[[torch.Tensor], torch.Tensor], inputs: torch.Tensor, chunk: int = 256, dim: int = 0
+) -> torch.Tensor:
+    """``fn`` over ``inputs`` (B, ...) in cache-sized chunks of ``chunk`` rows, the outputs
+    concatenated along ``dim``: 0 for outputs (B, ...), -1 for (..., B) such as an ensemble's
+    (M, B). Without gradients; every scorer of states in the package goes through here."""
+    return torch.cat([fn(inputs[i : i + chunk]) for i in range(0, len(inputs), chunk)], dim=dim)
 
 
 def grid_to_nchw(states: torch.Tensor) -> torch.Tensor:

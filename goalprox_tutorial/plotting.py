@@ -203,10 +203,13 @@ def plot_sweep(
     key: str = "goal_completion",
     colors: dict[str, str] | None = None,
     title: str | None = None,
+    reference: dict[str, dict[str, float]] | None = None,
 ) -> Figure:
     """One panel per setting (``curves[setting][method]``: runs' metric rows, as
     ``experiments.load_curves`` reads them), mean +- std across seeds, one colour per method in
-    every panel (``colors``, or the order of first appearance), one legend for the figure."""
+    every panel (``colors``, or the order of first appearance), one legend for the figure.
+    ``reference[setting][method]`` (e.g. ``experiments.paper_numbers``) is drawn as a triangle
+    of the method's colour on the panel's right edge."""
     if not curves:
         raise ValueError("no finished runs to plot")
     logged = {k for by_method in curves.values() for runs in by_method.values() for run in runs for r in run for k in r}
@@ -221,12 +224,17 @@ def plot_sweep(
         ax.get_legend().remove()
         if key.startswith("goal_completion"):
             ax.set_ylim(-0.02, 1.02)
+        for method, value in (reference or {}).get(setting, {}).items():
+            if method in by_method:
+                ax.plot(1, value, "<", color=colors[method], transform=ax.get_yaxis_transform(), clip_on=False, ms=7)
     for ax in axes[0, 1:]:
         ax.set_ylabel("")
     flat = {m for m in methods if all(len(run) == 1 for by_method in curves.values() for run in by_method.get(m, []))}
     handles = [Line2D([], [], color=colors[m], ls="--" if m in flat else "-", label=m) for m in methods]
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(methods), 4), frameon=False)
+    if reference and any(reference.get(setting) for setting in curves):
+        handles.append(Line2D([], [], color="grey", marker="<", ls="", label="paper, 5M steps"))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), frameon=False)
     if title:
         fig.suptitle(title, fontsize="medium")
-    fig.tight_layout(rect=(0, 0.06 * (1 + (len(methods) - 1) // 4) + 0.04, 1, 1))
+    fig.tight_layout(rect=(0, 0.06 * (1 + (len(handles) - 1) // 4) + 0.04, 1, 1))
     return fig

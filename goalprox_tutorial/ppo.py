@@ -38,14 +38,14 @@ class PPOConfig:
     anneal_lr: bool = True  # linear decay to 0 over training
     epochs: int = 4  # 4 (NAVIGATION), 10 (others)
     minibatches: int = 4  # 4 (NAVIGATION), 32 (others)
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_coef: float = 0.2
+    gamma: float = 0.99  # discount
+    gae_lambda: float = 0.95  # lambda of generalised advantage estimation
+    clip_coef: float = 0.2  # epsilon of the clipped surrogate
     clip_value: bool = True  # the authors' code clipped the value loss too
-    value_coef: float = 0.5
+    value_coef: float = 0.5  # weight of the value loss
     entropy_coef: float = 0.01  # 0.01 (NAVIGATION), 0.001 (others)
-    max_grad_norm: float = 0.5
-    normalize_advantages: bool = True
+    max_grad_norm: float = 0.5  # gradient-norm clipping
+    normalize_advantages: bool = True  # to mean 0, std 1 (over advantage_scope)
     advantage_scope: str = "minibatch"  # normalise over each "minibatch" or once over the "rollout" (authors)
     bootstrap_truncation: bool = True  # bootstrap V at time-outs; the authors' code did not
 

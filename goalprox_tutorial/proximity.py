@@ -29,11 +29,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from goalprox_tutorial.config import PROXIMITY_HEADS, TrainConfig
+from goalprox_tutorial.config import PROXIMITY_HEADS, ProximityConfig
 from goalprox_tutorial.demos import Demonstrations
-from goalprox_tutorial.networks import EnsembleNetwork, with_actions
+from goalprox_tutorial.networks import EnsembleNetwork, in_chunks, with_actions
 from goalprox_tutorial.rollouts import FinishedEpisodes, RewardSource, Rollout, StateBuffer, evaluate_states
-from goalprox_tutorial.tasks import get_task
 
 
 def proximity_labels(length: int, delta: float = 0.95, kind: str = "exp", horizon: int | None = None) -> np.ndarray:
@@ -68,7 +67,7 @@ def expert_states_and_labels(
     return states, labels
 
 
-HEADS = PROXIMITY_HEADS  # defined in config, which checks TrainConfig.proximity_head
+HEADS = PROXIMITY_HEADS  # defined in config, which checks ProximityConfig.head
 
 
 class ProximityEnsemble(nn.Module):
@@ -186,43 +185,50 @@ def pretrain_offline(
 
 class GoalProximityReward(RewardSource):
     """The paper's reward source: a goal proximity ensemble trained on Eq. 1, then Eq. 2, giving
-    the reward of Eq. 5 (with ``proximity_loss="ranking"``: trained on Eq. 6 instead, the
+    the reward of Eq. 5 (with ``config.loss="ranking"``: trained on Eq. 6 instead, the
     paper's ranking ablation; the reward is the same Eq. 5 on its outputs).
 
-    Agent states enter a FIFO buffer (``agent_buffer_size``); every agent state is labelled 0.
+    Agent states enter a FIFO buffer (``config.agent_buffer_size``); every agent state is labelled 0.
     Only states the agent acted in are added (not the final goal state of a successful episode,
     which the expert labels say is proximity 1), and, as in the authors' code, agent trajectories
     are cut at their first success: on MAZE2D, whose episodes go on at the goal, the states after
     the ball first reached it stay out of the buffer (``cut_agent_at_goal``).
     """
 
-    def __init__(self, demos: Demonstrations, config: TrainConfig, generator: torch.Generator) -> None:
-        self.config = config
-        self.generator = generator
-        states, labels = expert_states_and_labels(
-            demos.without_actions(), config.delta, config.label_kind, horizon=config.max_steps
-        )
-        self.num_actions = get_task(config.task).num_actions
+    def __init__(
+        self,
+        demos: Demonstrations,
+        config: ProximityConfig,
+        generator: torch.Generator,
+        horizon: int,
+        num_actions: int = 0,
+        cut_agent_at_goal: bool = True,
+    ) -> None:
+        """``horizon``: the episode length H (linear labels); ``num_actions``: of a discrete task
+        (the one-hot width of its actions, for ``config.action_input``)."""
+        self.config, self.generator, self.cut_agent_at_goal = config, generator, cut_agent_at_goal
+        states, labels = expert_states_and_labels(demos.without_actions(), config.delta, config.label_kind, horizon)
+        self.num_actions = num_actions
         self.expert_states = torch.as_tensor(states)
-        if config.proximity_action_input:  # the ablation f(s, a): the expert's actions, none after s_T
+        if config.action_input:  # the ablation f(s, a): the expert's actions, none after s_T
             self.expert_states = self._expert_state_actions(demos)
         self.expert_labels = torch.as_tensor(labels)
         # Eq. 6's expert pairs: index i with s_i, s_{i+1} consecutive states of one demonstration
         last = np.cumsum(np.asarray(demos.lengths) + 1) - 1  # index of each demonstration's last state
         self.pair_starts = torch.as_tensor(np.setdiff1d(np.arange(len(states) - 1), last))
         self.ensemble = ProximityEnsemble(
-            tuple(self.expert_states.shape[1:]), config.ensemble_size, config.proximity_encoder, config.proximity_head
+            tuple(self.expert_states.shape[1:]), config.ensemble_size, config.encoder, config.head
         )
-        self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.proximity_lr, fused=True)
+        self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.lr, fused=True)
         self.agent_buffer = StateBuffer(config.agent_buffer_size)
         self.episodes = FinishedEpisodes() if config.agent_data == "episodes" else None
 
     def pretrain(self) -> dict[str, float]:
-        """Eq. 1 for ``pretrain_epochs`` epochs over the expert states (none: the ablation); with
-        ``proximity_loss="ranking"`` Eq. 6's within-demonstration ranking over the expert pairs."""
+        """Eq. 1 for ``config.pretrain_epochs`` epochs over the expert states (none: the ablation); with
+        ``config.loss="ranking"`` Eq. 6's within-demonstration ranking over the expert pairs."""
         if self.config.pretrain_epochs == 0:
             return {}
-        if self.config.proximity_loss == "ranking":
+        if self.config.loss == "ranking":
             return self._pretrain_ranking()
         losses = pretrain_offline(
             self.ensemble,
@@ -230,10 +236,10 @@ class GoalProximityReward(RewardSource):
             self.expert_states,
             self.expert_labels,
             self.config.pretrain_epochs,
-            self.config.proximity_batch_size,
+            self.config.batch_size,
             self.generator,
         )
-        steps_per_epoch = -(-len(self.expert_states) // self.config.proximity_batch_size)
+        steps_per_epoch = -(-len(self.expert_states) // self.config.batch_size)
         return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
 
     def _expert_state_actions(self, demos: Demonstrations) -> torch.Tensor:
@@ -252,7 +258,7 @@ class GoalProximityReward(RewardSource):
         action input: (s_t, a_t) and (s_{t+1}, a_{t+1}), a_{t+1} the action taken next in the same
         episode; none where the episode ended or the rollout stops."""
         states, following = rollout.states, rollout.next_states()
-        if not self.config.proximity_action_input:
+        if not self.config.action_input:
             return states, following
         steps, envs = rollout.actions.shape[:2]
         next_actions = torch.cat([rollout.actions[1:], torch.zeros_like(rollout.actions[:1])])
@@ -267,11 +273,11 @@ class GoalProximityReward(RewardSource):
     def _score(self, inputs: torch.Tensor, chunk: int = 256) -> torch.Tensor:
         """The ensemble on inputs (T, N, *input), in chunks: (M, T, N)."""
         flat = inputs.flatten(0, 1)
-        scores = torch.cat([self.ensemble(flat[i : i + chunk]).float() for i in range(0, len(flat), chunk)], dim=-1)
+        scores = in_chunks(self.ensemble, flat, chunk, dim=-1).float()
         return scores.reshape(len(scores), *inputs.shape[:2])
 
     def _pretrain_ranking(self) -> dict[str, float]:
-        batch, losses = self.config.proximity_batch_size, []
+        batch, losses = self.config.batch_size, []
         for _ in range(self.config.pretrain_epochs):
             order = self.pair_starts[torch.randperm(len(self.pair_starts), generator=self.generator)]
             for start in range(0, len(order), batch):
@@ -291,14 +297,14 @@ class GoalProximityReward(RewardSource):
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
         """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}."""
-        if self.config.proximity_action_input:
+        if self.config.action_input:
             now, following = (self._score(x) for x in self._inputs(rollout))  # each (M, T, N)
         else:  # each state scored once
             now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N)
         unbiased = self.config.uncertainty_unbiased
         stats_now, stats_next = ensemble_stats(now, unbiased), ensemble_stats(following, unbiased)
         rewards = proximity_rewards(
-            stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef, self.config.clip_proximity
+            stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef, self.config.clip
         )
         return rewards, {
             "proximity/mean": stats_now.mean.mean().item(),
@@ -306,22 +312,22 @@ class GoalProximityReward(RewardSource):
         }
 
     def update(self, rollout: Rollout) -> dict[str, float]:
-        """Eq. 2: one pass over ``online_samples`` expert and agent states in minibatches (none
+        """Eq. 2: one pass over ``config.online_samples`` expert and agent states in minibatches (none
         while the buffer is empty, or holds fewer than that when drawing without replacement)."""
         if not self.config.online_update:  # the ablation: the offline function is never updated
             return {}
-        kept = rollout.for_reward_learning(self.config.cut_agent_at_goal)
+        kept = rollout.for_reward_learning(self.cut_agent_at_goal)
         if self.episodes is not None:
             self.agent_buffer.add(self.episodes.add(rollout, kept))  # whole finished episodes
         else:
             self.agent_buffer.add(self._inputs(rollout)[0][kept])  # (K, *input), time-major
-        count, batch = self.config.online_samples, self.config.proximity_batch_size
+        count, batch = self.config.online_samples, self.config.batch_size
         replace = self.config.agent_sample_replacement
         if self.agent_buffer.size < (1 if replace else count):
             return {}
         expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
         agent_states = self.agent_buffer.sample(count, self.generator, replace)
-        ranking = self.config.proximity_loss == "ranking"
+        ranking = self.config.loss == "ranking"
         if ranking:  # Eq. 6 online: as many expert pairs, each ranked within, and expert above agent
             pair_idx = self.pair_starts[torch.randint(len(self.pair_starts), (count,), generator=self.generator)]
         losses, expert_means, agent_means = [], [], []

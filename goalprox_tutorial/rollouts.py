@@ -5,7 +5,8 @@ buffers of a learned reward, and the interface every reward source implements.
   s_{t+1} at episode ends (``Rollout.next_states``) and, for PPO, the values of the acting pass;
 - ``evaluate_states``: a function of s_t and of the true s_{t+1}, in one chunked no-grad sweep;
 - ``RewardSource``: offline pretraining, rewards for a rollout, an online update;
-- ``StateBuffer`` (a FIFO of agent states) and ``FinishedEpisodes`` (the authors' whole episodes).
+- ``RingBuffer`` (the one FIFO replay), ``StateBuffer`` (agent states) and ``FinishedEpisodes`` (the
+  authors' whole episodes).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode
 
+from goalprox_tutorial.networks import in_chunks
 from goalprox_tutorial.ppo import ActorCritic
 
 
@@ -142,7 +144,7 @@ def evaluate_states(
     ``now`` and ``next``, each (..., T, N). Each state is scored once, in cache-sized chunks.
     """
     states = rollout.all_states()
-    scores = torch.cat([fn(states[i : i + chunk]).float() for i in range(0, len(states), chunk)], dim=-1)
+    scores = in_chunks(fn, states, chunk, dim=-1).float()
     steps, envs = rollout.actions.shape[:2]
     now = scores[..., : steps * envs].reshape(*scores.shape[:-1], steps, envs)
     following = torch.empty_like(now)
@@ -172,36 +174,60 @@ class RewardSource:
         return {}
 
 
-class StateBuffer:
-    """FIFO buffer of the last ``capacity`` agent states (Table 3: 4,096), sampled uniformly."""
+class RingBuffer:
+    """FIFO of the last ``capacity`` rows of named tensors, sampled uniformly: the replay of every
+    learner in the package (agent states of Eq. 2 and of the discriminators' data, SQIL's
+    transitions)."""
 
     def __init__(self, capacity: int) -> None:
         self.capacity = capacity
-        self.states: torch.Tensor | None = None  # allocated at the first ``add``
+        self.data: dict[str, torch.Tensor] = {}  # name -> (capacity, ...), allocated at the first ``add``
         self.size = 0
         self._next = 0
 
-    def add(self, states: torch.Tensor) -> None:
-        """Append states (B, *state), overwriting the oldest once full."""
-        states = states[-self.capacity :]
-        if not len(states):
+    def add(self, **batch: torch.Tensor) -> None:
+        """Append rows (B, ...) of every named tensor (the same names each time), overwriting the
+        oldest once full."""
+        batch = {name: value[-self.capacity :] for name, value in batch.items()}
+        count = len(next(iter(batch.values())))
+        if not count:
             return
-        if self.states is None:
-            self.states = torch.zeros((self.capacity, *states.shape[1:]), dtype=states.dtype)
-        slots = (self._next + torch.arange(len(states))) % self.capacity
-        self.states[slots] = states
+        if not self.data:
+            self.data = {name: torch.zeros((self.capacity, *v.shape[1:]), dtype=v.dtype) for name, v in batch.items()}
+        slots = (self._next + torch.arange(count)) % self.capacity
+        for name, value in batch.items():
+            self.data[name][slots] = value
         self._next = int(slots[-1] + 1) % self.capacity
-        self.size = min(self.size + len(states), self.capacity)
+        self.size = min(self.size + count, self.capacity)
+
+    def sample(self, count: int, generator: torch.Generator, replace: bool = True) -> dict[str, torch.Tensor]:
+        """``count`` stored rows of every tensor (count, ...), drawn with or without replacement."""
+        if self.size == 0:
+            raise RuntimeError("the buffer is empty")
+        if replace:
+            index = torch.randint(self.size, (count,), generator=generator)
+        elif count > self.size:
+            raise ValueError(f"cannot draw {count} rows without replacement from {self.size}")
+        else:
+            index = torch.randperm(self.size, generator=generator)[:count]
+        return {name: value[index] for name, value in self.data.items()}
+
+
+class StateBuffer(RingBuffer):
+    """``RingBuffer`` of the last ``capacity`` agent states (Table 3: 4,096)."""
+
+    @property
+    def states(self) -> torch.Tensor | None:
+        """The stored states (capacity, *state), None before the first ``add``."""
+        return self.data.get("states")
+
+    def add(self, states: torch.Tensor) -> None:
+        """Append states (B, *state)."""
+        super().add(states=states)
 
     def sample(self, count: int, generator: torch.Generator, replace: bool = True) -> torch.Tensor:
-        """``count`` stored states (count, *state), drawn with or without replacement."""
-        if self.states is None:
-            raise RuntimeError("the buffer is empty")
-        if not replace:
-            if count > self.size:
-                raise ValueError(f"cannot draw {count} states without replacement from {self.size}")
-            return self.states[torch.randperm(self.size, generator=generator)[:count]]
-        return self.states[torch.randint(self.size, (count,), generator=generator)]
+        """``count`` stored states (count, *state)."""
+        return super().sample(count, generator, replace)["states"]
 
 
 class FinishedEpisodes:

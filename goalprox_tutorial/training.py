@@ -60,11 +60,17 @@ TRAIN_WINDOW = 100
 def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: torch.Generator) -> RewardSource:
     """The reward source of ``config.method``: goal proximity, a discriminator or the bfs-oracle."""
     if config.method == "goalprox":
-        return GoalProximityReward(demos, config, generator)
+        num_actions = get_task(config.task).num_actions
+        return GoalProximityReward(
+            demos, config.proximity, generator, config.max_steps, num_actions, config.cut_agent_at_goal
+        )
     if config.method == "bfs-oracle":
         return BFSOracleReward()
     if config.method in DISCRIMINATOR_METHODS:
-        return DiscriminatorReward(demos, config, generator)
+        num_actions = get_task(config.task).num_actions
+        return DiscriminatorReward(
+            demos, config.method, config.discriminator, generator, num_actions, config.cut_agent_at_goal
+        )
     raise ValueError(f"unknown method {config.method!r}; expected one of {list(PPO_METHODS)}")
 
 
@@ -118,10 +124,10 @@ def make_learner(config: TrainConfig, generator: torch.Generator, reward_source:
     model = ActorCritic(
         spec.state_shape,
         env.single_action_space,
-        config.encoder,
-        config.shared_encoder,
-        config.normalize_obs,
-        config.policy_heads,
+        config.policy.encoder,
+        config.policy.shared_encoder,
+        config.policy.normalize_obs,
+        config.policy.heads,
     )
     if reward_source is None:
         reward_source = make_reward_source(config, load_training_demos(config), generator)
@@ -135,7 +141,7 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     Returns the iteration's logs (training episodes, reward, PPO and reward-source statistics)."""
     config, model, source = learner.config, learner.model, learner.reward_source
     rollout, learner.obs = collect_rollout(learner.env, model, learner.obs, config.num_steps, with_values=True)
-    if config.proximity_update_first:  # the authors' order: update, then reward
+    if config.reward_update_first:  # the authors' order: update, then reward
         source_logs = source.update(rollout)
     raw_rewards, reward_logs = source.rewards(rollout)
     rewards = learner.normalizer(raw_rewards, rollout.dones) if learner.normalizer is not None else raw_rewards
@@ -160,9 +166,9 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
         "values": values.flatten(),
     }
     ppo_logs = ppo_update(model, learner.optimizer, batch, config.ppo, learner.generator)
-    if config.normalize_obs:  # after the update: its log-probabilities and values used the old statistics
+    if config.policy.normalize_obs:  # after the update: its log-probabilities and values used the old statistics
         model.obs_rms.update(rollout.states.flatten(0, 1).float())
-    if not config.proximity_update_first:
+    if not config.reward_update_first:
         source_logs = source.update(rollout)
     episodes = int(rollout.dones.sum())
     learner.recent_episodes.extend(rollout.terminated[rollout.dones].tolist())  # time-major: as they ended

@@ -69,3 +69,12 @@ def python_bfs(walls: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
                 dist[nr][nc] = dist[r][c] + 1
                 queue.append((nr, nc))
     return np.array(dist, dtype=np.int64)
+
+
+def overriding(base: dict, **overrides) -> dict:
+    """``TrainConfig.for_task`` keyword arguments: ``base`` with ``overrides``, where a section's
+    dict (``proximity={"lr": 1e-4}``) is merged over ``base``'s and a run field replaces it."""
+    merged = dict(base)
+    for name, value in overrides.items():
+        merged[name] = {**base[name], **value} if isinstance(value, dict) and name in base else value
+    return merged

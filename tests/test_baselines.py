@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from helpers import DELTAS, single_cell
+from helpers import DELTAS, overriding, single_cell
 
 from goalprox_tutorial.baselines.bc import behavioural_cloning, policy_network, split_by_trajectory
 from goalprox_tutorial.baselines.bco import InverseDynamics, UniformPolicy, inverse_update, moved, train_bco
@@ -22,7 +22,7 @@ from goalprox_tutorial.networks import EnsembleLinear
 from goalprox_tutorial.rollouts import Rollout, collect_rollout, evaluate_states
 from goalprox_tutorial.runs import TrainResult, final_summary
 from goalprox_tutorial.tasks import make_env
-from goalprox_tutorial.training import TrainConfig, train
+from goalprox_tutorial.training import TrainConfig, make_reward_source, train
 
 TINY = dict(
     total_steps=2 * 8 * 16,
@@ -30,15 +30,28 @@ TINY = dict(
     num_steps=16,
     eval_interval=1,
     eval_episodes=8,
-    pretrain_epochs=1,
-    encoder="strided",
-    proximity_encoder="strided",
     torch_threads=1,
-    bc_max_epochs=2,
-    bco_pre_steps=128,
-    sqil_buffer_size=1000,
+    policy={"encoder": "strided"},
+    proximity={"encoder": "strided", "pretrain_epochs": 1},
+    discriminator={"encoder": "strided"},
+    bc={"max_epochs": 2},
+    bco={"inverse_encoder": "strided", "pre_steps": 128},
+    sqil={"buffer_size": 1000},
 )
 WALL, AGENT, GOAL = 0, 2, 3
+
+
+def tiny(**overrides) -> TrainConfig:
+    """The tiny NAVIGATION run with ``overrides`` (sections as dicts, merged over TINY's)."""
+    return TrainConfig.for_task("navigation", **overriding(TINY, **overrides))
+
+
+def discriminator(demos: Demonstrations, method: str, generator: torch.Generator, **settings) -> DiscriminatorReward:
+    """The reward source of ``method`` on NAVIGATION, D's ``settings`` (default: the small encoder)."""
+    config = TrainConfig.for_task("navigation", method=method, discriminator={"encoder": "strided", **settings})
+    source = make_reward_source(config, demos, generator)
+    assert isinstance(source, DiscriminatorReward)
+    return source
 
 
 @pytest.fixture(autouse=True)
@@ -75,9 +88,7 @@ def test_next_states_are_the_true_next_states_of_the_same_env(navigation_demos_2
     )
     np.testing.assert_array_equal(rollout.next_states()[..., 0], [[1.0, 11.0], [2.0, 99.0], [3.0, 13.0]])
     np.testing.assert_array_equal(rollout.next_states()[..., 0], evaluate_states(lambda s: s[:, 0], rollout)[1])
-    gaifo = DiscriminatorReward(
-        navigation_demos_25, TrainConfig(method="gaifo", proximity_encoder="strided"), torch.Generator()
-    )
+    gaifo = discriminator(navigation_demos_25, "gaifo", torch.Generator())
     pairs = gaifo.agent_inputs(rollout)  # GAIfO's (s, s'), time-major
     np.testing.assert_array_equal(pairs, [[0, 1], [10, 11], [1, 2], [11, 99], [2, 3], [12, 13]])
 
@@ -124,7 +135,8 @@ def test_discriminator_separates_expert_from_agent_and_rewards_expert_like_state
     cloud = lambda centre, *shape: centre + 0.3 * torch.randn(*shape, 2, generator=generator)  # noqa: E731
     demos = Demonstrations([cloud(1.0, 6).numpy() for _ in range(40)], None, {"task": "navigation"})
     torch.manual_seed(0)
-    source = DiscriminatorReward(demos, TrainConfig(method=method, discriminator_lr=1e-3), generator)
+    config = TrainConfig.for_task("navigation", method=method, discriminator={"lr": 1e-3})
+    source = make_reward_source(config, demos, generator)
     for _ in range(30):
         logs = source.update(points_rollout(cloud(-1.0, 17, 8)))
     assert logs["discriminator/expert_accuracy"] > 0.95 and logs["discriminator/agent_accuracy"] > 0.95
@@ -155,9 +167,7 @@ def demos_with_untouchable_actions(demos: Demonstrations) -> Demonstrations:
 @pytest.mark.parametrize("method", ["gaifo-s", "gaifo"])
 def test_learning_from_observation_discriminators_never_see_actions(navigation_demos_25, method):
     demos = demos_with_untouchable_actions(navigation_demos_25)
-    source = DiscriminatorReward(
-        demos, TrainConfig(method=method, proximity_encoder="strided"), torch.Generator().manual_seed(0)
-    )
+    source = discriminator(demos, method, torch.Generator().manual_seed(0))
     rollout = random_rollout(num_envs=4, num_steps=8)
     source.update(rollout)
     assert source.rewards(rollout)[0].shape == (8, 4)
@@ -167,14 +177,8 @@ def test_learning_from_observation_discriminators_never_see_actions(navigation_d
 
 def test_gail_reads_the_expert_actions_as_planes(navigation_demos_25):
     with pytest.raises(AssertionError, match="actions were read"):
-        DiscriminatorReward(
-            demos_with_untouchable_actions(navigation_demos_25),
-            TrainConfig(method="gail", proximity_encoder="strided"),
-            torch.Generator(),
-        )
-    source = DiscriminatorReward(
-        navigation_demos_25, TrainConfig(method="gail", proximity_encoder="strided"), torch.Generator()
-    )
+        discriminator(demos_with_untouchable_actions(navigation_demos_25), "gail", torch.Generator())
+    source = discriminator(navigation_demos_25, "gail", torch.Generator())
     expert = expert_transitions(navigation_demos_25)
     planes = source.expert_inputs[..., 4:]  # (K, 19, 19, 4): the one-hot action in every cell
     assert (planes == planes[:, :1, :1]).all()
@@ -183,8 +187,7 @@ def test_gail_reads_the_expert_actions_as_planes(navigation_demos_25):
 
 
 def test_spectral_norm_bounds_every_discriminator_layer(navigation_demos_25):
-    config = TrainConfig(method="gaifo-s", proximity_encoder="strided", spectral_norm=True)
-    source = DiscriminatorReward(navigation_demos_25, config, torch.Generator())
+    source = discriminator(navigation_demos_25, "gaifo-s", torch.Generator(), spectral_norm=True)
     for _ in range(30):  # one power iteration per forward pass in training mode
         source.logits(source.expert_inputs[:32])
     source.network.eval()
@@ -216,7 +219,7 @@ def test_bc_stops_when_validation_loss_rises_and_restores_the_best(navigation_de
     torch.manual_seed(0)
     expert = expert_transitions(navigation_demos_25)
     train_mask, validation_mask = expert.trajectory < 3, (expert.trajectory >= 3) & (expert.trajectory < 60)
-    model = policy_network(TrainConfig(encoder="strided"))
+    model = policy_network(TrainConfig.for_task("navigation", policy={"encoder": "strided"}))
     result = behavioural_cloning(
         model,
         expert.states[train_mask],
@@ -272,7 +275,7 @@ def test_bco_never_sees_the_expert_actions(navigation_demos_25, monkeypatch):
     import goalprox_tutorial.baselines.bco as bco
 
     monkeypatch.setattr(bco, "load_training_demos", lambda config: demos_with_untouchable_actions(navigation_demos_25))
-    result = train_bco(TrainConfig(method="bco", **TINY), progress=False)
+    result = train_bco(tiny(method="bco"), progress=False)
     assert result.metrics[-1]["env_steps"] == 256
 
 
@@ -319,16 +322,18 @@ def test_soft_bellman_target_bootstraps_unless_the_goal_was_reached():
 @pytest.mark.parametrize("method", ["gaifo", "bc", "bco", "sqil"])
 def test_same_seed_gives_the_same_metrics(method):
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]  # noqa: E731
-    first = train(TrainConfig(method=method, **TINY), progress=False)
-    second = train(TrainConfig(method=method, **TINY), progress=False)
+    first = train(tiny(method=method), progress=False)
+    second = train(tiny(method=method), progress=False)
     assert strip(first.metrics) == strip(second.metrics)
 
 
 @pytest.mark.parametrize("method", ["goalprox", "gaifo-s", "gaifo", "gail", "bc", "bco", "sqil"])
 def test_cli_train_writes_the_same_files_for_every_method(tmp_path, method):
     flags = []
-    for key, value in TINY.items():
-        flags += [f"--{key.replace('_', '-')}", str(value)]
+    for key, value in TINY.items():  # a section's fields are --<section>-<field>
+        named = {f"{key}_{field}": item for field, item in value.items()} if isinstance(value, dict) else {key: value}
+        for name, item in named.items():
+            flags += [f"--{name.replace('_', '-')}", str(item)]
     out = tmp_path / method
     subprocess.run(
         [
@@ -356,7 +361,7 @@ def test_cli_train_writes_the_same_files_for_every_method(tmp_path, method):
     final = json.loads((out / "final.json").read_text())
     config = json.loads((out / "config.json").read_text())
     started = {key: final[key] for key in ("command", "commit", "date", "machine", "versions", "config_sha256")}
-    expected = final_summary(TrainResult(None, None, read_metrics(out), TrainConfig(**config)), started)
+    expected = final_summary(TrainResult(None, None, read_metrics(out), TrainConfig.from_dict(config)), started)
     assert {k: v for k, v in final.items() if k != "finished"} == {k: v for k, v in expected.items() if k != "finished"}
     assert final["method"] == config["method"] == method and "--method " + method in final["command"]
     checkpoint = torch.load(out / "checkpoint.pt", weights_only=True)

@@ -215,8 +215,9 @@ def test_cli_trains_fetch(tmp_path, task, method):
     )
     assert done.returncode == 0, done.stderr
     config = json.loads((out / "config.json").read_text())
-    settings = tuple(config[key] for key in ("task", "noise", "uncertainty_coef", "eval_interval", "max_steps"))
-    assert settings == (task, 1.75, 0.001, 20, get_task(task).default_max_steps)
+    settings = tuple(config[key] for key in ("task", "noise", "eval_interval", "max_steps"))
+    settings += (config["proximity"]["uncertainty_coef"],)
+    assert settings == (task, 1.75, 20, get_task(task).default_max_steps, 0.001)
     assert config["ppo"]["learning_rate"] == 1e-3  # the authors' code
     final = json.loads((out / "final.json").read_text())
     assert 0.0 <= final["goal_completion"] <= 1.0 and final["task"] == task

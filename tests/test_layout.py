@@ -100,14 +100,15 @@ class ConstantStepPenalty(RewardSource):
 
 def test_train_takes_a_reward_source_of_ones_own():
     source = ConstantStepPenalty()
-    config = TrainConfig(
+    config = TrainConfig.for_task(
+        "navigation",
         total_steps=3 * 8 * 16,
         num_envs=8,
         num_steps=16,
         eval_interval=1,
         eval_episodes=4,
-        encoder="strided",
         torch_threads=1,
+        policy={"encoder": "strided"},
     )
     result = train(config, progress=False, reward_source=source)
     assert source.calls == {"pretrain": 1, "rewards": 3, "update": 3}

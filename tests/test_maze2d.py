@@ -21,11 +21,11 @@ from helpers import DEMOS_ROOT, REPO_ROOT
 from goalprox_tutorial import load_demos, make_env, make_single_env
 from goalprox_tutorial.baselines.bco import InverseDynamics, UniformPolicy, inverse_update
 from goalprox_tutorial.baselines.discriminators import DiscriminatorReward
-from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
+from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE, metadata_sha256
 from goalprox_tutorial.experts import MAZE_NEXT_CELLS, maze_expert_actions
 from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.tasks import maze2d as mz
-from goalprox_tutorial.training import GoalProximityReward, TrainConfig, collect_rollout
+from goalprox_tutorial.training import GoalProximityReward, TrainConfig, collect_rollout, make_reward_source
 
 # D4RL maze2d-medium, written out here on purpose (1 = wall)
 MEDIUM = [
@@ -148,14 +148,17 @@ def test_agent_states_after_the_first_visit_of_the_goal_stay_out_of_the_reward_l
     demos = load_demos(DEMOS_ROOT / "maze2d_cov0.5", task="maze2d")
     for cut, added in ((True, 64 - int(rollout.after_goal.sum())), (False, 64)):
         config = TrainConfig.for_task("maze2d", cut_agent_at_goal=cut)
-        source = GoalProximityReward(demos, config, torch.Generator().manual_seed(0))
+        source = make_reward_source(config, demos, torch.Generator().manual_seed(0))
+        assert isinstance(source, GoalProximityReward)
         source.update(rollout)
         assert source.agent_buffer.size == added
     # the discriminators of the baselines get the same agent data: nothing after the goal
     all_after_goal = dataclasses.replace(rollout, after_goal=torch.ones_like(rollout.after_goal))
     for cut in (True, False):
         config = TrainConfig.for_task("maze2d", method="gaifo-s", cut_agent_at_goal=cut)
-        logs = DiscriminatorReward(demos, config, torch.Generator().manual_seed(0)).update(all_after_goal)
+        source = make_reward_source(config, demos, torch.Generator().manual_seed(0))
+        assert isinstance(source, DiscriminatorReward)
+        logs = source.update(all_after_goal)
         assert ("discriminator/loss" in logs) != cut
 
 
@@ -301,6 +304,7 @@ def test_cli_regenerates_the_committed_half_set_byte_for_byte(tmp_path):
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
     new_meta = json.loads((tmp_path / "regen" / METADATA_FILE).read_text())
+    assert new_meta.pop("metadata_sha256") == metadata_sha256(new_meta)  # the committed set predates it
     new_meta.pop("versions"), meta.pop("versions")
     assert new_meta == meta
 
@@ -310,19 +314,16 @@ def test_cli_regenerates_the_committed_half_set_byte_for_byte(tmp_path):
 
 def test_maze_settings_are_tables_2_and_3():
     config = TrainConfig.for_task("maze2d")
-    assert (config.max_steps, config.normalize_obs, config.proximity_batch_size, config.online_samples) == (
-        400,
-        True,
-        128,
-        4096,
-    )
+    assert (config.max_steps, config.policy.normalize_obs, config.proximity.batch_size) == (400, True, 128)
+    assert config.proximity.online_samples == 4096
     assert (config.ppo.epochs, config.ppo.minibatches, config.ppo.entropy_coef, config.ppo.learning_rate) == (
         10,
         32,
         0.001,
         3e-4,
     )
-    assert config.uncertainty_coef == 0.01 and config.proximity_lr == 1e-3 and config.agent_buffer_size == 4096
+    assert config.proximity.uncertainty_coef == 0.01 and config.proximity.lr == 1e-3
+    assert config.proximity.agent_buffer_size == 4096
     assert TrainConfig.for_task("maze2d", max_steps=100, ppo={"epochs": 3}).ppo.epochs == 3
     assert TrainConfig.for_task("navigation") == TrainConfig()
 

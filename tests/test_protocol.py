@@ -2,11 +2,14 @@
 the training-episode measure: each changes what it says and nothing else."""
 
 import collections
+import re
 
 import numpy as np
 import pytest
 import torch
+from helpers import overriding
 
+from goalprox_tutorial.config import SECTIONS
 from goalprox_tutorial.ppo import ActorCritic, PPOConfig, ppo_update
 from goalprox_tutorial.proximity import ProximityEnsemble, ensemble_stats
 from goalprox_tutorial.training import (
@@ -15,6 +18,7 @@ from goalprox_tutorial.training import (
     Rollout,
     StateBuffer,
     TrainConfig,
+    make_reward_source,
     train,
 )
 
@@ -24,11 +28,17 @@ TINY = dict(
     num_steps=16,
     eval_interval=1,
     eval_episodes=8,
-    pretrain_epochs=1,
-    encoder="strided",
-    proximity_encoder="strided",
     torch_threads=1,
+    policy={"encoder": "strided"},
+    proximity={"encoder": "strided", "pretrain_epochs": 1},
+    discriminator={"encoder": "strided"},
+    bco={"inverse_encoder": "strided"},
 )
+
+
+def tiny(**overrides) -> TrainConfig:
+    """The tiny NAVIGATION run with ``overrides`` (sections as dicts, merged over TINY's)."""
+    return TrainConfig.for_task("navigation", **overriding(TINY, **overrides))
 
 
 def _rollout(dones, states=None):
@@ -128,12 +138,15 @@ def test_preset_sets_its_pieces_and_names_the_variant():
     config = TrainConfig.for_task("navigation", preset="authors", seed=3)
     assert config.method_name == "goalprox+authors" and config.seed == 3
     assert config.max_steps == 100 and config.env_params(evaluation=True)["max_steps"] == 50
-    assert config.agent_data == "episodes" and not config.agent_sample_replacement
+    assert config.proximity.agent_data == "episodes" and not config.proximity.agent_sample_replacement
     assert not config.ppo.bootstrap_truncation and config.ppo.advantage_scope == "rollout"
     assert config.ppo.learning_rate == TrainConfig().ppo.learning_rate  # untouched pieces stay
     overridden = TrainConfig.for_task("navigation", preset="authors", max_steps=50)
     assert overridden.max_steps == 50  # a flag beats the preset
-    assert set(PRESETS["authors"]) - {"ppo"} <= set(TrainConfig.__dataclass_fields__)
+    for name, value in PRESETS["authors"].items():  # every piece names a field of TrainConfig or of its section
+        assert name in TrainConfig.__dataclass_fields__
+        if name in SECTIONS:
+            assert set(value) <= set(SECTIONS[name].__dataclass_fields__)
     with pytest.raises(ValueError, match="not 'maze2d'"):
         TrainConfig.for_task("maze2d", preset="authors")
     with pytest.raises(ValueError, match="unknown preset"):
@@ -142,7 +155,7 @@ def test_preset_sets_its_pieces_and_names_the_variant():
 
 def test_learning_rate_follows_the_5m_schedule_by_default():
     assert TrainConfig().lr_schedule_steps == 5_000_000
-    assert TrainConfig.fast().lr_schedule_steps == 5_000_000
+    assert TrainConfig.for_task("navigation", fast=True).lr_schedule_steps == 5_000_000
 
 
 def test_train_goal_completion_is_the_last_100_training_episodes(monkeypatch):
@@ -158,7 +171,7 @@ def test_train_goal_completion_is_the_last_100_training_episodes(monkeypatch):
         return rollout, obs
 
     monkeypatch.setattr(training, "collect_rollout", recording)
-    result = train(TrainConfig(**{**TINY, "max_steps": 3, "total_steps": 5 * 8 * 16}), progress=False)
+    result = train(tiny(max_steps=3, total_steps=5 * 8 * 16), progress=False)
     window = collections.deque(maxlen=100)
     for outcomes, row in zip(seen, result.metrics[1:]):
         window.extend(outcomes)
@@ -169,16 +182,16 @@ def test_train_goal_completion_is_the_last_100_training_episodes(monkeypatch):
 @pytest.mark.parametrize(
     "piece",
     [
-        {"agent_data": "episodes"},
-        {"agent_sample_replacement": False},
-        {"proximity_update_first": True},
-        {"uncertainty_unbiased": True},
-        {"proximity_head": "code"},
+        {"proximity": {"agent_data": "episodes"}},
+        {"proximity": {"agent_sample_replacement": False}},
+        {"reward_update_first": True},
+        {"proximity": {"uncertainty_unbiased": True}},
+        {"proximity": {"head": "code"}},
     ],
 )
 def test_each_piece_changes_the_run(piece):
-    base = train(TrainConfig(**TINY), progress=False).metrics
-    changed = train(TrainConfig(**TINY, **piece), progress=False).metrics
+    base = train(tiny(), progress=False).metrics
+    changed = train(tiny(**piece), progress=False).metrics
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]  # noqa: E731
     assert strip(changed) != strip(base)
 
@@ -206,9 +219,8 @@ def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
         num_steps=16,
         eval_interval=2,
         eval_episodes=4,
-        pretrain_epochs=1,
         torch_threads=1,
-        online_samples=64,
+        proximity={"pretrain_epochs": 1, "online_samples": 64},
     )
     result = train(config, progress=False)
     assert len(gaps) == 2 and max(max(g) for g in gaps) < 1e-4, gaps
@@ -236,43 +248,53 @@ def test_rollout_values_are_the_critics():
         torch.testing.assert_close(rollout.next_values(model.value), following, rtol=1e-5, atol=1e-6)
 
 
+def _flat(config: TrainConfig) -> dict:
+    """Every setting of ``config`` by its dotted name (``"proximity.lr"``)."""
+    flat = {}
+    for name, value in config.to_dict().items():
+        if isinstance(value, dict):
+            flat.update({f"{name}.{key}": item for key, item in value.items()})
+        else:
+            flat[name] = value
+    return flat
+
+
 @pytest.mark.parametrize(
-    "preset, field, value",
+    "preset, section, field, value",
     [
-        ("no-online", "online_update", False),
-        ("no-uncertainty", "uncertainty_coef", 0.0),
-        ("linear", "label_kind", "linear"),
-        ("no-pretrain", "pretrain_epochs", 0),
-        ("ranking", "proximity_loss", "ranking"),
-        ("action-input", "proximity_action_input", True),
-        ("spectral-norm", "spectral_norm", True),
+        ("no-online", "proximity", "online_update", False),
+        ("no-uncertainty", "proximity", "uncertainty_coef", 0.0),
+        ("linear", "proximity", "label_kind", "linear"),
+        ("no-pretrain", "proximity", "pretrain_epochs", 0),
+        ("ranking", "proximity", "loss", "ranking"),
+        ("action-input", "proximity", "action_input", True),
+        ("spectral-norm", "discriminator", "spectral_norm", True),
     ],
 )
-def test_an_ablation_preset_changes_its_one_setting(preset, field, value):
+def test_an_ablation_preset_changes_its_one_setting(preset, section, field, value):
     for task in ("navigation", "fetch_push"):
-        base, variant = TrainConfig.for_task(task).to_dict(), TrainConfig.for_task(task, preset=preset).to_dict()
-        changed = {k for k in base if base[k] != variant[k]}
-        assert changed == {field, "variant"} and variant[field] == value and variant["variant"] == preset
+        base, variant = TrainConfig.for_task(task), TrainConfig.for_task(task, preset=preset)
+        changed = {k for k, v in _flat(base).items() if _flat(variant)[k] != v}
+        assert changed == {f"{section}.{field}", "variant"} and variant.variant == preset
+        assert getattr(getattr(variant, section), field) == value
 
 
 def test_no_online_update_keeps_the_offline_function():
-    result = train(TrainConfig(**TINY, online_update=False), progress=False)
-    pretrained = train(TrainConfig(**{**TINY, "total_steps": 8 * 16}, online_update=False), progress=False)
+    result = train(tiny(proximity={"online_update": False}), progress=False)
+    pretrained = train(tiny(total_steps=8 * 16, proximity={"online_update": False}), progress=False)
     for a, b in zip(result.reward_source.ensemble.parameters(), pretrained.reward_source.ensemble.parameters()):
         assert torch.equal(a, b)  # 3 updates or 1: the same pretrained weights
     assert "proximity/loss" not in result.metrics[-1]
 
 
 def test_no_pretraining_starts_from_the_initial_function():
-    result = train(TrainConfig(**{**TINY, "pretrain_epochs": 0}), progress=False)
+    result = train(tiny(proximity={"pretrain_epochs": 0}), progress=False)
     assert "proximity/pretrain_loss" not in result.metrics[0] and "proximity/loss" in result.metrics[-1]
 
 
 def test_the_ranking_variant_trains_on_eq6_and_ranks_later_states_higher(navigation_demos_25):
-    from goalprox_tutorial.proximity import GoalProximityReward
-
-    config = TrainConfig(**{**TINY, "pretrain_epochs": 2}, proximity_loss="ranking")
-    source = GoalProximityReward(navigation_demos_25, config, torch.Generator().manual_seed(0))
+    config = tiny(proximity={"pretrain_epochs": 2, "loss": "ranking"})
+    source = make_reward_source(config, navigation_demos_25, torch.Generator().manual_seed(0))
     first = int(navigation_demos_25.lengths[0])
     assert first not in source.pair_starts.tolist() and first - 1 in source.pair_starts.tolist()  # within one demo
     logs = source.pretrain()
@@ -285,11 +307,10 @@ def test_the_ranking_variant_trains_on_eq6_and_ranks_later_states_higher(navigat
 
 
 def test_the_action_input_variant_scores_states_with_the_action_taken(navigation_demos_25):
-    from goalprox_tutorial.proximity import GoalProximityReward
     from goalprox_tutorial.tasks import make_env
 
-    config = TrainConfig(**TINY, proximity_action_input=True)
-    source = GoalProximityReward(navigation_demos_25, config, torch.Generator().manual_seed(0))
+    config = tiny(proximity={"action_input": True})
+    source = make_reward_source(config, navigation_demos_25, torch.Generator().manual_seed(0))
     first = int(navigation_demos_25.lengths[0])
     assert source.expert_states.shape[1:] == (19, 19, 8)
     planes = source.expert_states[: first + 1, 0, 0, 4:]  # the action part at one cell
@@ -310,11 +331,11 @@ def test_the_action_input_variant_scores_states_with_the_action_taken(navigation
     assert following[t, n, 0, 0, 4:].argmax() == rollout.actions[t + 1, n]  # the action taken next
     rewards, _ = source.rewards(rollout)
     assert rewards.shape == (12, 4)
-    base = train(TrainConfig(**TINY), progress=False).metrics
+    base = train(tiny(), progress=False).metrics
     changed = train(config, progress=False).metrics
     assert changed[-1]["proximity/loss"] != base[-1]["proximity/loss"]
-    with pytest.raises(ValueError, match="agent_data='acted'"):
-        TrainConfig(**TINY, proximity_action_input=True, agent_data="episodes").validate()
+    with pytest.raises(ValueError, match=re.escape("proximity.action_input needs proximity.agent_data='acted'")):
+        tiny(proximity={"action_input": True, "agent_data": "episodes"}).validate()
 
 
 def test_the_action_input_variant_runs_on_a_vector_task():
@@ -325,9 +346,8 @@ def test_the_action_input_variant_runs_on_a_vector_task():
         num_envs=8,
         num_steps=16,
         eval_episodes=4,
-        pretrain_epochs=1,
         torch_threads=1,
-        online_samples=64,
+        proximity={"pretrain_epochs": 1, "online_samples": 64},
     )
     result = train(config, progress=False)
     assert result.reward_source.expert_states.shape[1] == 6 + 2 and "proximity/loss" in result.metrics[-1]
@@ -346,9 +366,9 @@ def test_without_bootstrapping_a_time_out_ends_the_return_as_a_goal_does(monkeyp
         return original(rewards, values, next_values, no_bootstrap, dones, gamma, lam)
 
     monkeypatch.setattr(training, "compute_gae", recording)
-    train(TrainConfig(**{**TINY, "max_steps": 5}), progress=False)
+    train(tiny(max_steps=5), progress=False)
     bootstrapped = seen.pop("masks")
     assert any((d & ~m).any() for m, d in zip(bootstrapped, seen["dones"]))  # time-outs are not terminal
     seen.clear()
-    train(TrainConfig(**{**TINY, "max_steps": 5}, ppo=PPOConfig(bootstrap_truncation=False)), progress=False)
+    train(tiny(max_steps=5, ppo={"bootstrap_truncation": False}), progress=False)
     assert all(torch.equal(m, d) for m, d in zip(seen["masks"], seen["dones"]))  # every end is terminal

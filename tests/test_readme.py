@@ -16,3 +16,15 @@ def test_ci_runs_the_readme_test_command():
 def test_readme_gives_the_main_job():
     readme = (ROOT / "README.md").read_text()
     assert "pip install -r requirements.txt && jupyter lab notebooks/" in readme
+
+
+def test_the_readme_quotes_the_paper_s_numbers_of_the_data_file():
+    from goalprox_tutorial.experiments import paper_numbers
+
+    readme = (ROOT / "README.md").read_text().replace("\n", " ")
+    quoted = re.search(r"Paper \(Figure 5a, NAVIGATION 25%, at 5M steps\): (.*?)\. ", readme)
+    assert quoted, "the README must quote Figure 5a"
+    names = {"Ours": "goalprox", "BC": "bc", "BCO": "bco", "GAIL": "gail", "GAIfO": "gaifo", "GAIfO-s": "gaifo-s"}
+    names["SQIL"] = "sqil"
+    found = {names[name]: int(value) / 100 for name, value in re.findall(r"([\w-]+) ≈ (\d+)%", quoted[1])}
+    assert found == paper_numbers("navigation", "cov0.25")

@@ -25,11 +25,15 @@ TINY = [
     "1",
     "--eval-episodes",
     "8",
-    "--encoder",
+    "--policy-encoder",
     "strided",
     "--proximity-encoder",
     "strided",
-    "--pretrain-epochs",
+    "--discriminator-encoder",
+    "strided",
+    "--bco-inverse-encoder",
+    "strided",
+    "--proximity-pretrain-epochs",
     "1",
 ]
 
@@ -156,15 +160,17 @@ def test_a_final_json_of_another_config_is_not_finished(tmp_path):
 
     out = tmp_path / "run"
     train(
-        TrainConfig(
+        TrainConfig.for_task(
+            "navigation",
             total_steps=128,
             num_envs=8,
             num_steps=16,
             eval_episodes=4,
-            encoder="strided",
-            proximity_encoder="strided",
-            pretrain_epochs=1,
             torch_threads=1,
+            policy={"encoder": "strided"},
+            proximity={"encoder": "strided", "pretrain_epochs": 1},
+            discriminator={"encoder": "strided"},
+            bco={"inverse_encoder": "strided"},
         ),
         out,
         progress=False,

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from helpers import overriding
 
 from goalprox_tutorial.ppo import ActorCritic
 from goalprox_tutorial.training import Rollout, TrainConfig, evaluate_states, train
@@ -19,11 +20,15 @@ TINY = dict(
     num_steps=16,
     eval_interval=1,
     eval_episodes=8,
-    pretrain_epochs=1,
-    encoder="strided",
-    proximity_encoder="strided",
     torch_threads=1,
+    policy={"encoder": "strided"},
+    proximity={"encoder": "strided", "pretrain_epochs": 1},
 )
+
+
+def tiny(**overrides) -> TrainConfig:
+    """The tiny NAVIGATION goalprox run with ``overrides`` (sections as dicts, merged over TINY's)."""
+    return TrainConfig.for_task("navigation", **overriding(TINY, **overrides))
 
 
 def test_evaluate_states_uses_the_true_next_state():
@@ -51,17 +56,17 @@ def _rows(path):
 
 
 def test_same_seed_gives_the_same_run(tmp_path):
-    first = train(TrainConfig(**TINY), tmp_path / "a", progress=False)
-    second = train(TrainConfig(**TINY), tmp_path / "b", progress=False)
+    first = train(tiny(), tmp_path / "a", progress=False)
+    second = train(tiny(), tmp_path / "b", progress=False)
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]  # noqa: E731
     assert strip(_rows(tmp_path / "a" / "metrics.csv")) == strip(_rows(tmp_path / "b" / "metrics.csv"))
     assert len(first.metrics) == 3  # before training and after each of the 2 updates
-    other = train(TrainConfig(**{**TINY, "seed": 1}), tmp_path / "c", progress=False)
+    other = train(tiny(seed=1), tmp_path / "c", progress=False)
     assert strip(other.metrics) != strip(second.metrics)
 
 
 def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
-    result = train(TrainConfig(**TINY), tmp_path, progress=False)
+    result = train(tiny(), tmp_path, progress=False)
     checkpoint = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     model = ActorCritic((19, 19, 4), gym.spaces.Discrete(4), encoder="strided")
     model.load_state_dict(checkpoint["policy"])
@@ -76,8 +81,10 @@ def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
 
 def test_cli_train_writes_results_with_provenance(tmp_path):
     flags = []
-    for key, value in TINY.items():
-        flags += [f"--{key.replace('_', '-')}", str(value)]
+    for key, value in TINY.items():  # a section's fields are --<section>-<field>
+        named = {f"{key}_{field}": item for field, item in value.items()} if isinstance(value, dict) else {key: value}
+        for name, item in named.items():
+            flags += [f"--{name.replace('_', '-')}", str(item)]
     out = tmp_path / "run"
     subprocess.run(
         [
@@ -131,7 +138,7 @@ def test_cli_train_rejects_bad_input_clearly(tmp_path, flags, message):
 
 def test_demos_of_another_coverage_are_refused(tmp_path):
     with pytest.raises(ValueError, match="coverage"):
-        train(TrainConfig(**{**TINY, "coverage": 0.5, "demos": "data/demos/navigation_cov0.25"}), progress=False)
+        train(tiny(coverage=0.5, demos="data/demos/navigation_cov0.25"), progress=False)
 
 
 def test_state_buffer_keeps_the_most_recent_states():
@@ -167,7 +174,7 @@ def test_results_layout_is_read_back_and_summarised(tmp_path):
 
     for seed in (0, 1):
         out = experiments.run_dir("navigation", "cov0.25", "goalprox", seed, root=tmp_path)
-        train(TrainConfig(**{**TINY, "seed": seed, "max_steps": 8}), out, progress=False)
+        train(tiny(seed=seed, max_steps=8), out, progress=False)
     runs = experiments.finished_runs("navigation", "cov0.25", "goalprox", root=tmp_path)
     assert [run.name for run in runs] == ["seed0", "seed1"]
     assert experiments.read_metrics(runs[0])[-1]["env_steps"] == 256

@@ -12,7 +12,7 @@ import pytest
 
 from goalprox_tutorial import __main__ as cli
 from goalprox_tutorial.config import TrainConfig
-from goalprox_tutorial.ppo import PPOConfig
+from goalprox_tutorial.experiments import config_from_json
 from goalprox_tutorial.proximity import proximity_labels
 from goalprox_tutorial.tasks import TASKS
 
@@ -24,11 +24,15 @@ TINY_FLAGS = [
     "16",
     "--eval-episodes",
     "4",
-    "--encoder",
+    "--policy-encoder",
     "strided",
     "--proximity-encoder",
     "strided",
-    "--pretrain-epochs",
+    "--discriminator-encoder",
+    "strided",
+    "--bco-inverse-encoder",
+    "strided",
+    "--proximity-pretrain-epochs",
     "1",
     "--torch-threads",
     "1",
@@ -37,95 +41,103 @@ TINY_FLAGS = [
 ]
 
 BAD_CONFIGS = [
-    # (task, TrainConfig fields, PPOConfig fields, fragment of the message)
-    ("navigation", {"num_envs": 0}, {}, "num_envs must be an integer >= 1, got 0"),
-    ("navigation", {"num_steps": -3}, {}, "num_steps must be an integer >= 1"),
-    ("navigation", {"num_envs": 2.5}, {}, "num_envs must be an integer >= 1, got 2.5"),
-    ("navigation", {"num_envs": True}, {}, "num_envs must be an integer"),
-    ("navigation", {"ensemble_size": 0}, {}, "ensemble_size must be an integer >= 1"),
-    ("navigation", {"proximity_batch_size": 0}, {}, "proximity_batch_size must be an integer >= 1"),
-    ("navigation", {"online_samples": 0}, {}, "online_samples must be an integer >= 1"),
-    ("navigation", {"agent_buffer_size": -1}, {}, "agent_buffer_size must be an integer >= 1"),
-    ("navigation", {"discriminator_batch_size": 0}, {}, "discriminator_batch_size must be an integer >= 1"),
-    ("navigation", {"bc_batch_size": 0}, {}, "bc_batch_size must be an integer >= 1"),
-    ("navigation", {"bc_patience": 0}, {}, "bc_patience must be an integer >= 1"),
-    ("navigation", {"bc_max_epochs": 0}, {}, "bc_max_epochs must be an integer >= 1"),
-    ("navigation", {"bco_pre_steps": 0}, {}, "bco_pre_steps must be an integer >= 1"),
-    ("navigation", {"bco_inverse_batch_size": 0}, {}, "bco_inverse_batch_size must be an integer >= 1"),
-    ("navigation", {"sqil_batch_size": 0}, {}, "sqil_batch_size must be an integer >= 1"),
-    ("navigation", {"sqil_buffer_size": 0}, {}, "sqil_buffer_size must be an integer >= 1"),
-    ("navigation", {"eval_interval": 0}, {}, "eval_interval must be an integer >= 1"),
-    ("navigation", {"eval_episodes": 0}, {}, "eval_episodes must be an integer >= 1"),
-    ("navigation", {"max_steps": 0}, {}, "max_steps must be an integer >= 1"),
-    ("navigation", {"total_steps": 100}, {}, "less than one rollout"),
-    ("navigation", {"pretrain_epochs": -1}, {}, "pretrain_epochs must be an integer >= 0"),
-    ("navigation", {"lr_schedule_steps": -5}, {}, "lr_schedule_steps must be an integer >= 0, got -5"),
-    ("navigation", {"eval_max_steps": -1}, {}, "eval_max_steps must be an integer >= 0"),
-    ("navigation", {"torch_threads": -1}, {}, "torch_threads must be an integer >= 0"),
-    ("navigation", {"seed": -1}, {}, "seed must be an integer in [0, 214748)"),
-    ("navigation", {"seed": 2**31 // 10_000}, {}, "seed must be an integer in [0, 214748)"),
-    ("navigation", {"coverage": 0.0}, {}, "coverage must be in (0, 1]"),
-    ("navigation", {"coverage": math.nan}, {}, "coverage must be a finite number in (0, 1], got nan"),
-    ("navigation", {"noise": 1.75}, {}, "navigation has no noise knob (its knob is coverage); got noise=1.75"),
-    ("maze2d", {"noise": 2.0}, {}, "maze2d has no noise knob"),
-    ("fetch_push", {"coverage": 0.5}, {}, "fetch_push has no coverage knob (its knob is noise); got coverage=0.5"),
-    ("fetch_pick", {"noise": 0.0}, {}, "noise must be > 0, got 0.0"),
-    ("fetch_pick", {"noise": math.inf}, {}, "noise must be a finite number > 0, got inf"),
-    ("navigation", {"delta": 0.0}, {}, "delta must be in (0, 1]"),
-    ("navigation", {"delta": 1.5}, {}, "delta must be in (0, 1], got 1.5"),
-    ("navigation", {"uncertainty_coef": -0.1}, {}, "uncertainty_coef must be >= 0"),
-    ("navigation", {"proximity_lr": 0.0}, {}, "proximity_lr must be > 0"),
-    ("navigation", {"proximity_lr": math.inf}, {}, "proximity_lr must be a finite number > 0, got inf"),
-    ("navigation", {"discriminator_lr": -1e-4}, {}, "discriminator_lr must be > 0"),
-    ("navigation", {"bc_lr": math.nan}, {}, "bc_lr must be a finite number > 0, got nan"),
-    ("navigation", {"bco_inverse_lr": 0.0}, {}, "bco_inverse_lr must be > 0"),
-    ("navigation", {"sqil_lr": -1.0}, {}, "sqil_lr must be > 0"),
-    ("navigation", {"bc_validation_fraction": 1.0}, {}, "bc_validation_fraction must be in (0, 1)"),
-    ("navigation", {"bc_validation_fraction": 0.0}, {}, "bc_validation_fraction must be in (0, 1)"),
-    ("navigation", {"bco_alpha": 1.5}, {}, "bco_alpha must be in [0, 1]"),
-    ("navigation", {"bco_alpha": -0.1}, {}, "bco_alpha must be in [0, 1]"),
-    ("navigation", {"sqil_temperature": 0.0}, {}, "sqil_temperature must be > 0"),
-    ("navigation", {"sqil_target_tau": 0.0}, {}, "sqil_target_tau must be in (0, 1]"),
-    ("navigation", {"sqil_target_tau": 2.0}, {}, "sqil_target_tau must be in (0, 1]"),
-    ("navigation", {"label_kind": "cosine"}, {}, "unknown label_kind 'cosine'"),
-    ("navigation", {"encoder": "resnet"}, {}, "unknown encoder 'resnet'"),
-    ("navigation", {"proximity_encoder": "resnet"}, {}, "unknown proximity_encoder 'resnet'"),
-    ("navigation", {"policy_heads": "big"}, {}, "unknown policy_heads 'big'"),
-    ("navigation", {"proximity_head": "big"}, {}, "unknown proximity_head 'big'"),
-    ("navigation", {"method": "magic"}, {}, "unknown method 'magic'"),
-    ("navigation", {"precision": "fp16"}, {}, "precision must be 'fp32' or 'bf16'"),
-    ("navigation", {"agent_data": "all"}, {}, "unknown agent_data 'all'"),
-    ("navigation", {"normalize_obs": "yes"}, {}, "normalize_obs must be True or False"),
-    ("navigation", {}, {"learning_rate": 0.0}, "ppo.learning_rate must be > 0"),
-    ("navigation", {}, {"learning_rate": math.nan}, "ppo.learning_rate must be a finite number > 0, got nan"),
-    ("navigation", {}, {"gamma": 2.0}, "ppo.gamma must be in (0, 1], got 2.0"),
-    ("navigation", {}, {"gamma": 0.0}, "ppo.gamma must be in (0, 1]"),
-    ("navigation", {}, {"gae_lambda": 1.01}, "ppo.gae_lambda must be in (0, 1]"),
-    ("navigation", {}, {"clip_coef": 0.0}, "ppo.clip_coef must be > 0"),
-    ("navigation", {}, {"value_coef": -0.5}, "ppo.value_coef must be >= 0"),
-    ("navigation", {}, {"entropy_coef": -0.01}, "ppo.entropy_coef must be >= 0"),
-    ("navigation", {}, {"entropy_coef": math.inf}, "ppo.entropy_coef must be a finite number >= 0, got inf"),
-    ("navigation", {}, {"max_grad_norm": 0.0}, "ppo.max_grad_norm must be > 0"),
-    ("navigation", {}, {"epochs": 0}, "ppo.epochs must be an integer >= 1"),
-    ("navigation", {}, {"minibatches": 0}, "ppo.minibatches must be an integer >= 1"),
+    # (task, TrainConfig.for_task overrides: run fields by name, sections as dicts, fragment of the message)
+    ("navigation", {"num_envs": 0}, "num_envs must be an integer >= 1, got 0"),
+    ("navigation", {"num_steps": -3}, "num_steps must be an integer >= 1"),
+    ("navigation", {"num_envs": 2.5}, "num_envs must be an integer >= 1, got 2.5"),
+    ("navigation", {"num_envs": True}, "num_envs must be an integer"),
+    ("navigation", {"proximity": {"ensemble_size": 0}}, "proximity.ensemble_size must be an integer >= 1"),
+    ("navigation", {"proximity": {"batch_size": 0}}, "proximity.batch_size must be an integer >= 1"),
+    ("navigation", {"proximity": {"online_samples": 0}}, "proximity.online_samples must be an integer >= 1"),
+    ("navigation", {"proximity": {"agent_buffer_size": -1}}, "proximity.agent_buffer_size must be an integer >= 1"),
+    ("navigation", {"discriminator": {"batch_size": 0}}, "discriminator.batch_size must be an integer >= 1"),
+    ("navigation", {"bc": {"batch_size": 0}}, "bc.batch_size must be an integer >= 1"),
+    ("navigation", {"bc": {"patience": 0}}, "bc.patience must be an integer >= 1"),
+    ("navigation", {"bc": {"max_epochs": 0}}, "bc.max_epochs must be an integer >= 1"),
+    ("navigation", {"bco": {"pre_steps": 0}}, "bco.pre_steps must be an integer >= 1"),
+    ("navigation", {"bco": {"inverse_batch_size": 0}}, "bco.inverse_batch_size must be an integer >= 1"),
+    ("navigation", {"sqil": {"batch_size": 0}}, "sqil.batch_size must be an integer >= 1"),
+    ("navigation", {"sqil": {"buffer_size": 0}}, "sqil.buffer_size must be an integer >= 1"),
+    ("navigation", {"eval_interval": 0}, "eval_interval must be an integer >= 1"),
+    ("navigation", {"eval_episodes": 0}, "eval_episodes must be an integer >= 1"),
+    ("navigation", {"max_steps": 0}, "max_steps must be an integer >= 1"),
+    ("navigation", {"total_steps": 100}, "less than one rollout"),
+    ("navigation", {"proximity": {"pretrain_epochs": -1}}, "proximity.pretrain_epochs must be an integer >= 0"),
+    ("navigation", {"lr_schedule_steps": -5}, "lr_schedule_steps must be an integer >= 0, got -5"),
+    ("navigation", {"eval_max_steps": -1}, "eval_max_steps must be an integer >= 0"),
+    ("navigation", {"torch_threads": -1}, "torch_threads must be an integer >= 0"),
+    ("navigation", {"seed": -1}, "seed must be an integer in [0, 214748)"),
+    ("navigation", {"seed": 2**31 // 10_000}, "seed must be an integer in [0, 214748)"),
+    ("navigation", {"coverage": 0.0}, "coverage must be in (0, 1]"),
+    ("navigation", {"coverage": math.nan}, "coverage must be a finite number in (0, 1], got nan"),
+    ("navigation", {"noise": 1.75}, "navigation has no noise knob (its knob is coverage); got noise=1.75"),
+    ("maze2d", {"noise": 2.0}, "maze2d has no noise knob"),
+    ("fetch_push", {"coverage": 0.5}, "fetch_push has no coverage knob (its knob is noise); got coverage=0.5"),
+    ("fetch_pick", {"noise": 0.0}, "noise must be > 0, got 0.0"),
+    ("fetch_pick", {"noise": math.inf}, "noise must be a finite number > 0, got inf"),
+    ("navigation", {"proximity": {"delta": 0.0}}, "proximity.delta must be in (0, 1]"),
+    ("navigation", {"proximity": {"delta": 1.5}}, "proximity.delta must be in (0, 1], got 1.5"),
+    ("navigation", {"proximity": {"uncertainty_coef": -0.1}}, "proximity.uncertainty_coef must be >= 0"),
+    ("navigation", {"proximity": {"lr": 0.0}}, "proximity.lr must be > 0"),
+    ("navigation", {"proximity": {"lr": math.inf}}, "proximity.lr must be a finite number > 0, got inf"),
+    ("navigation", {"discriminator": {"lr": -1e-4}}, "discriminator.lr must be > 0"),
+    ("navigation", {"bc": {"lr": math.nan}}, "bc.lr must be a finite number > 0, got nan"),
+    ("navigation", {"bco": {"inverse_lr": 0.0}}, "bco.inverse_lr must be > 0"),
+    ("navigation", {"sqil": {"lr": -1.0}}, "sqil.lr must be > 0"),
+    ("navigation", {"bc": {"validation_fraction": 1.0}}, "bc.validation_fraction must be in (0, 1)"),
+    ("navigation", {"bc": {"validation_fraction": 0.0}}, "bc.validation_fraction must be in (0, 1)"),
+    ("navigation", {"bco": {"alpha": 1.5}}, "bco.alpha must be in [0, 1]"),
+    ("navigation", {"bco": {"alpha": -0.1}}, "bco.alpha must be in [0, 1]"),
+    ("navigation", {"sqil": {"temperature": 0.0}}, "sqil.temperature must be > 0"),
+    ("navigation", {"sqil": {"target_tau": 0.0}}, "sqil.target_tau must be in (0, 1]"),
+    ("navigation", {"sqil": {"target_tau": 2.0}}, "sqil.target_tau must be in (0, 1]"),
+    ("navigation", {"proximity": {"label_kind": "cosine"}}, "unknown proximity.label_kind 'cosine'"),
+    ("navigation", {"policy": {"encoder": "resnet"}}, "unknown policy.encoder 'resnet'"),
+    # the old proximity_encoder was the encoder of all three
+    ("navigation", {"proximity": {"encoder": "resnet"}}, "unknown proximity.encoder 'resnet'"),
+    ("navigation", {"discriminator": {"encoder": "resnet"}}, "unknown discriminator.encoder 'resnet'"),
+    ("navigation", {"bco": {"inverse_encoder": "resnet"}}, "unknown bco.inverse_encoder 'resnet'"),
+    ("navigation", {"policy": {"heads": "big"}}, "unknown policy.heads 'big'"),
+    ("navigation", {"proximity": {"head": "big"}}, "unknown proximity.head 'big'"),
+    ("navigation", {"method": "magic"}, "unknown method 'magic'"),
+    ("navigation", {"precision": "fp16"}, "unknown precision 'fp16'; expected one of ['fp32', 'bf16']"),
+    ("navigation", {"proximity": {"agent_data": "all"}}, "unknown proximity.agent_data 'all'"),
+    ("navigation", {"policy": {"normalize_obs": "yes"}}, "policy.normalize_obs must be True or False"),
+    ("navigation", {"ppo": {"learning_rate": 0.0}}, "ppo.learning_rate must be > 0"),
+    ("navigation", {"ppo": {"learning_rate": math.nan}}, "ppo.learning_rate must be a finite number > 0, got nan"),
+    ("navigation", {"ppo": {"gamma": 2.0}}, "ppo.gamma must be in (0, 1], got 2.0"),
+    ("navigation", {"ppo": {"gamma": 0.0}}, "ppo.gamma must be in (0, 1]"),
+    ("navigation", {"ppo": {"gae_lambda": 1.01}}, "ppo.gae_lambda must be in (0, 1]"),
+    ("navigation", {"ppo": {"clip_coef": 0.0}}, "ppo.clip_coef must be > 0"),
+    ("navigation", {"ppo": {"value_coef": -0.5}}, "ppo.value_coef must be >= 0"),
+    ("navigation", {"ppo": {"entropy_coef": -0.01}}, "ppo.entropy_coef must be >= 0"),
+    ("navigation", {"ppo": {"entropy_coef": math.inf}}, "ppo.entropy_coef must be a finite number >= 0, got inf"),
+    ("navigation", {"ppo": {"max_grad_norm": 0.0}}, "ppo.max_grad_norm must be > 0"),
+    ("navigation", {"ppo": {"epochs": 0}}, "ppo.epochs must be an integer >= 1"),
+    ("navigation", {"ppo": {"minibatches": 0}}, "ppo.minibatches must be an integer >= 1"),
     (
         "navigation",
-        {"num_envs": 2, "num_steps": 2, "total_steps": 4},
-        {"minibatches": 8},
+        {"num_envs": 2, "num_steps": 2, "total_steps": 4, "ppo": {"minibatches": 8}},
         "ppo.minibatches must be in [1, num_envs x num_steps = 4], got 8",
     ),
-    ("navigation", {}, {"advantage_scope": "all"}, "unknown ppo.advantage_scope 'all'"),
-    ("navigation", {}, {"anneal_lr": 1}, "ppo.anneal_lr must be True or False"),
+    ("navigation", {"ppo": {"advantage_scope": "all"}}, "unknown ppo.advantage_scope 'all'"),
+    ("navigation", {"ppo": {"anneal_lr": 1}}, "ppo.anneal_lr must be True or False"),
 ]
 
 
+def _case_id(task: str, overrides: dict) -> str:
+    """``task-field`` for the first override, ``task-section.field`` for a section's."""
+    name, value = next(iter(overrides.items()))
+    return f"{task}-{name}.{next(iter(value))}" if isinstance(value, dict) else f"{task}-{name}"
+
+
 @pytest.mark.parametrize(
-    "task, fields, ppo, message",
+    "task, overrides, message",
     BAD_CONFIGS,
-    ids=[f"{task}-{next(iter({**fields, **ppo}))}" for task, fields, ppo, _ in BAD_CONFIGS],
+    ids=[_case_id(task, overrides) for task, overrides, _ in BAD_CONFIGS],
 )
-def test_a_bad_setting_is_refused_with_a_one_line_message(task, fields, ppo, message):
-    config = TrainConfig.for_task(task, ppo=ppo, **fields)
+def test_a_bad_setting_is_refused_with_a_one_line_message(task, overrides, message):
+    config = TrainConfig.for_task(task, **overrides)
     with pytest.raises(ValueError) as error:
         config.validate()
     text = str(error.value)
@@ -137,12 +149,28 @@ def test_an_unknown_task_is_refused():
         TrainConfig(task="nope").validate()
 
 
+def test_a_config_holding_another_task_s_settings_is_refused():
+    with pytest.raises(ValueError) as error:
+        TrainConfig(task="maze2d").validate()  # NAVIGATION's settings, for MAZE2D
+    assert "build it with TrainConfig.for_task('maze2d'" in str(error.value) and "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [({"proximity": {"nope": 1}}, "unknown setting proximity.nope"), ({"nope": 1}, "unknown setting 'nope'")],
+)
+def test_an_unknown_setting_is_refused(overrides, message):
+    with pytest.raises(ValueError) as error:
+        TrainConfig.for_task("navigation", **overrides)
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
 def test_every_task_s_defaults_validate():
     for task in TASKS:
         TrainConfig.for_task(task).validate()
     TrainConfig.for_task("navigation", preset="authors").validate()
-    TrainConfig.fast().validate()
-    TrainConfig.for_task("navigation", bco_alpha=0.0).validate()  # BCO(0): no rounds after the first
+    TrainConfig.for_task("navigation", fast=True).validate()
+    TrainConfig.for_task("navigation", bco={"alpha": 0.0}).validate()  # BCO(0): no rounds after the first
     TrainConfig.for_task("navigation", seed=2**31 // 10_000 - 1).validate()
 
 
@@ -157,19 +185,11 @@ def _committed_configs() -> list[Path]:
     )
 
 
-def _from_dict(saved: dict) -> TrainConfig:
-    """The TrainConfig of a config.json (keys it does not know ignored, missing ones at their defaults)."""
-    known = {f.name for f in dataclasses.fields(PPOConfig)}
-    ppo = PPOConfig(**{key: value for key, value in saved.get("ppo", {}).items() if key in known})
-    known = {f.name for f in dataclasses.fields(TrainConfig)} - {"ppo"}
-    return TrainConfig(ppo=ppo, **{key: value for key, value in saved.items() if key in known})
-
-
 def test_every_committed_configuration_validates():
     paths = _committed_configs()
     assert any("data/results" in str(path) for path in paths)
     for path in paths:
-        _from_dict(json.loads(path.read_text())).validate()
+        config_from_json(json.loads(path.read_text())).validate()
 
 
 @pytest.mark.parametrize(
@@ -273,3 +293,17 @@ def test_cli_plot_into_a_missing_directory_names_it(tmp_path):
     )
     assert done.returncode != 0 and "Traceback" not in done.stderr
     assert done.stderr.strip() == f"error: No such file or directory ({missing})"
+
+
+def test_every_setting_has_help_text_and_a_flag():
+    from goalprox_tutorial.__main__ import build_parser
+    from goalprox_tutorial.config import SECTIONS, field_help
+
+    train_help = build_parser()._subparsers._group_actions[0].choices["train"].format_help()
+    for prefix, cls in [("", TrainConfig), *((f"{name}-", section) for name, section in SECTIONS.items())]:
+        helps = field_help(cls)
+        for f in dataclasses.fields(cls):
+            if f.name in SECTIONS or f.name == "settings_of":
+                continue
+            assert helps.get(f.name), f"{cls.__name__}.{f.name} has no comment to show as help"
+            assert f"--{prefix}{f.name}".replace("_", "-") in train_help

@@ -4,18 +4,18 @@ environment interaction (a learning-from-demonstration baseline: it reads the ac
 Introduced in ``notebooks/03b_baselines.ipynb``; ``python -m goalprox_tutorial train --method bc`` runs it. BCO
 (``bco.py``) reuses ``clone`` with inferred actions. Settings, and why:
 
-- Policy: PPO's ``ppo.ActorCritic`` with the run's policy settings (``encoder``, ``policy_heads``),
+- Policy: PPO's ``ppo.ActorCritic`` with the run's policy settings (``config.policy``),
   so every method acts through the same network; only its action distribution is trained.
 - Loss: cross-entropy -log pi(a|s) on the expert's (s, a) (negative log-likelihood for a Gaussian).
-- 80/20 split by *trajectory* (appendix F.3; ``bc_validation_fraction``), not by transition: the
+- 80/20 split by *trajectory* (appendix F.3; ``bc.validation_fraction``), not by transition: the
   steps of one trajectory are near-duplicates, so a transition split would leak validation data
   into training.
 - Trained until the validation loss stops falling (appendix F.3; the authors' BC had no early
-  stopping): at most ``bc_max_epochs`` = 200 epochs, stopped after ``bc_patience`` = 5 epochs
+  stopping): at most ``bc.max_epochs`` = 200 epochs, stopped after ``bc.patience`` = 5 epochs
   without a new minimum, and the weights of the best epoch (epoch 0 = the starting weights) are
   restored.
-- Adam, lr 3e-4 (``bc_lr``; the paper gives none, this is Table 2's PPO rate), batch 32
-  (``bc_batch_size``, Table 3's NAVIGATION batch).
+- Adam, lr 3e-4 (``bc.lr``; the paper gives none, this is Table 2's PPO rate), batch 32
+  (``bc.batch_size``, Table 3's NAVIGATION batch).
 - Evaluation: once, on the same fixed episodes as every method (200; the paper used 1,000), in a
   single ``metrics.csv`` row at env_steps 0.
 """
@@ -44,10 +44,10 @@ def policy_network(config: TrainConfig) -> ActorCritic:
     return ActorCritic(
         spec.state_shape,
         spec.action_space,
-        encoder=config.encoder,
-        shared_encoder=config.shared_encoder,
-        normalize_obs=config.normalize_obs,
-        heads=config.policy_heads,
+        encoder=config.policy.encoder,
+        shared_encoder=config.policy.shared_encoder,
+        normalize_obs=config.policy.normalize_obs,
+        heads=config.policy.heads,
     )
 
 
@@ -138,7 +138,7 @@ def clone(
     Returns the logs of the best epoch, keyed ``bc/...``."""
     train_mask = torch.isin(trajectory, torch.as_tensor(split[0]))
     validation_mask = torch.isin(trajectory, torch.as_tensor(split[1]))
-    if config.normalize_obs:  # statistics of the training states, frozen from then on
+    if config.policy.normalize_obs:  # statistics of the training states, frozen from then on
         model.obs_rms.update(states[train_mask].float())
     result = behavioural_cloning(
         model,
@@ -146,10 +146,10 @@ def clone(
         actions[train_mask],
         states[validation_mask],
         actions[validation_mask],
-        config.bc_lr,
-        config.bc_batch_size,
-        config.bc_patience,
-        config.bc_max_epochs,
+        config.bc.lr,
+        config.bc.batch_size,
+        config.bc.patience,
+        config.bc.max_epochs,
         generator,
         progress,
     )
@@ -175,7 +175,7 @@ def train_bc(
     if demos.actions is None:
         raise ValueError(f"BC needs the expert's actions; {config.demos_path()} has none")
     expert = expert_transitions(demos)
-    split = split_by_trajectory(len(demos), config.bc_validation_fraction, config.seed)
+    split = split_by_trajectory(len(demos), config.bc.validation_fraction, config.seed)
     model = policy_network(config)
     with run.autocast:
         logs = clone(model, expert.states, expert.actions, expert.trajectory, split, config, run.generator, progress)

@@ -5,24 +5,24 @@ Learning from observation: the demonstrations' actions are removed (``demos.with
 learns an inverse dynamics model I(a | s, s') from its own transitions, labels the demonstrations
 with the actions it infers, and clones those (``bc.clone``):
 
-    play a uniformly random policy for bco_pre_steps steps, training I on its transitions
+    play a uniformly random policy for bco.pre_steps steps, training I on its transitions
     repeat while the step budget lasts:
         infer a_t = argmax_a I(a | s_t, s_{t+1}) for every demonstration step (continuous: I's prediction)
         BC on the inferred actions (warm start, 80/20 by trajectory, early stopping); evaluate
-        play the current policy for alpha * bco_pre_steps steps, training I on its transitions
+        play the current policy for alpha * bco.pre_steps steps, training I on its transitions
 
 Settings, and why:
 
 - I reads what GAIfO's discriminator reads, (s, s') stacked on the channel axis, through the same
-  network (CNN encoder ``proximity_encoder`` + hidden 64) with one output per action
-  (``common.ActionNetwork``); cross-entropy, Adam lr 1e-3 (``bco_inverse_lr``), batch 256
-  (``bco_inverse_batch_size``): a supervised problem with plenty of fresh data.
+  network (CNN encoder ``bco.inverse_encoder`` + hidden 64) with one output per action
+  (``common.ActionNetwork``); cross-entropy, Adam lr 1e-3 (``bco.inverse_lr``), batch 256
+  (``bco.inverse_batch_size``): a supervised problem with plenty of fresh data.
 - Pairs (s, s') are consecutive steps of one environment with the true s' (``Rollout.next_states``);
   the authors' BCO paired states of different parallel environments.
 - I is trained on every rollout once, as it arrives, continuing from its previous weights: the
   dynamics never change, so earlier rounds' data has been learnt, and the cost of a round stays
   proportional to its steps (storing 200k pairs would take 0.6 GB).
-- ``bco_pre_steps`` = 200k, ``bco_alpha`` = 0.2 (alpha is a fraction of the pre-demonstration
+- ``bco.pre_steps`` = 200k, ``bco.alpha`` = 0.2 (alpha is a fraction of the pre-demonstration
   steps, as in the original): rounds of 40k steps, about one PPO evaluation interval (40,960), so
   the curve is sampled like the PPO methods'. Steps run in whole rollouts of
   ``num_envs`` x ``num_steps``; every step, random or not, counts in the budget ``total_steps``.
@@ -50,11 +50,11 @@ from goalprox_tutorial.baselines.bc import clone, policy_network, split_by_traje
 from goalprox_tutorial.baselines.common import (
     ActionNetwork,
     expert_transitions,
-    in_chunks,
     stack_pairs,
 )
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.evaluation import Policy
+from goalprox_tutorial.networks import in_chunks
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
@@ -156,24 +156,24 @@ def train_bco(
     command: str = "goalprox_tutorial.baselines.bco.train_bco(...)",
 ) -> TrainResult:
     """BCO(alpha) within ``config.total_steps`` environment steps; writes the files of ``training.train``."""
-    if config.bco_pre_steps < 1 or config.bco_alpha < 0:
+    if config.bco.pre_steps < 1 or config.bco.alpha < 0:
         raise ValueError(
-            f"BCO needs bco_pre_steps >= 1 and bco_alpha >= 0, got {config.bco_pre_steps}, {config.bco_alpha}"
+            f"BCO needs bco.pre_steps >= 1 and bco.alpha >= 0, got {config.bco.pre_steps}, {config.bco.alpha}"
         )
     run = start_run(config, out_dir, command, on_evaluation)
     demos = load_training_demos(config).without_actions()  # learning from observation
     expert = expert_transitions(demos)
-    split = split_by_trajectory(len(demos), config.bc_validation_fraction, config.seed)
+    split = split_by_trajectory(len(demos), config.bc.validation_fraction, config.seed)
     spec = get_task(config.task)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     model = policy_network(config)
-    inverse = InverseDynamics(spec.state_shape, spec.action_space, config.proximity_encoder)
-    optimizer = torch.optim.Adam(inverse.parameters(), lr=config.bco_inverse_lr)
+    inverse = InverseDynamics(spec.state_shape, spec.action_space, config.bco.inverse_encoder)
+    optimizer = torch.optim.Adam(inverse.parameters(), lr=config.bco.inverse_lr)
 
     steps_per_rollout = config.num_envs * config.num_steps
     budget = config.total_steps // steps_per_rollout  # in rollouts
-    round_rollouts, done = math.ceil(config.bco_pre_steps / steps_per_rollout), 0
+    round_rollouts, done = math.ceil(config.bco.pre_steps / steps_per_rollout), 0
     explorer: Policy = UniformPolicy(spec.action_space)
     run.evaluate(model, 0, {})
     bar = tqdm(
@@ -192,7 +192,7 @@ def train_bco(
                         rollout.states.flatten(0, 1),
                         rollout.actions.flatten(0, 1),
                         rollout.next_states().flatten(0, 1),
-                        config.bco_inverse_batch_size,
+                        config.bco.inverse_batch_size,
                         run.generator,
                     )
                 )
@@ -210,6 +210,6 @@ def train_bco(
         if run.evaluate(model, done * steps_per_rollout, logs):
             break
         explorer = model
-        round_rollouts = math.ceil(config.bco_alpha * config.bco_pre_steps / steps_per_rollout)
+        round_rollouts = math.ceil(config.bco.alpha * config.bco.pre_steps / steps_per_rollout)
     bar.close()
     return run.finish(model, {"inverse_dynamics": inverse.state_dict()})

@@ -7,7 +7,6 @@ BC, BCO and SQIL do not go through ``training.train``'s loop, but they use its r
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import torch
@@ -81,9 +80,3 @@ def _action_tensor(actions: np.ndarray) -> torch.Tensor:
     """Discrete actions as int64 (K,), continuous ones as float32 (K, action_dim)."""
     tensor = torch.as_tensor(actions)
     return tensor.long() if np.issubdtype(actions.dtype, np.integer) else tensor.float()
-
-
-@torch.no_grad()
-def in_chunks(fn: Callable[[torch.Tensor], torch.Tensor], inputs: torch.Tensor, chunk: int = 256) -> torch.Tensor:
-    """``fn`` over ``inputs`` (B, ...) in cache-sized chunks, without gradients; outputs stacked on dim 0."""
-    return torch.cat([fn(inputs[i : i + chunk]) for i in range(0, len(inputs), chunk)])

@@ -15,7 +15,7 @@ D (Finn et al. 2016, Fu et al. 2018; the reward form of the paper's appendix F.3
 Settings, and why:
 
 - Network: the proximity function's, ``networks.EnsembleNetwork`` with one member -- the CNN
-  encoder (``TrainConfig.proximity_encoder``) + hidden 64, ReLU on grids; an MLP 64-64, tanh on
+  encoder (``DiscriminatorConfig.encoder``) + hidden 64, ReLU on grids; an MLP 64-64, tanh on
   vector states (appendix F.2).
 - Adam, lr 1e-4, batch 32 (Table 3's baseline column for NAVIGATION).
 - Update, once per policy update (Table 3): one pass over the rollout's agent transitions in
@@ -28,7 +28,7 @@ Settings, and why:
 - GAIfO-s scores s' rather than s: the action is then rewarded for the state it leads to, and
   reaching the goal (every demonstration's last state) is rewarded, as Eq. 5 rewards f(s').
   D is trained on the states it scores: expert s_1..s_T against the agent's s'.
-- Spectral normalisation (Miyato et al. 2018) of every layer with ``spectral_norm=True`` (the
+- Spectral normalisation (Miyato et al. 2018) of every layer with ``discriminator.spectral_norm=True`` (the
   paper's Figure 10); off by default, as in its main results.
 - PPO, reward normalisation, budget and evaluation are goal proximity's (``TrainConfig``), so
   only the reward differs. So is the agent data: with ``cut_agent_at_goal`` (MAZE2D, whose
@@ -45,12 +45,11 @@ import torch.nn.functional as F
 from torch import nn
 from torch.nn.utils.parametrizations import spectral_norm
 
-from goalprox_tutorial.baselines.common import expert_transitions, in_chunks, stack_pairs
-from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.baselines.common import expert_transitions, stack_pairs
+from goalprox_tutorial.config import DiscriminatorConfig
 from goalprox_tutorial.demos import Demonstrations
-from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork, with_actions
+from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork, in_chunks, with_actions
 from goalprox_tutorial.rollouts import RewardSource, Rollout
-from goalprox_tutorial.tasks import get_task
 
 USES_ACTIONS = {"gaifo-s": False, "gaifo": False, "gail": True}
 
@@ -89,16 +88,26 @@ def spectral_normalize(network: nn.Module) -> nn.Module:
 
 
 class DiscriminatorReward(RewardSource):
-    """D of GAIfO-s, GAIfO or GAIL (``config.method``) and the reward log D - log(1 - D)."""
+    """D of GAIfO-s, GAIfO or GAIL (``method``) and the reward log D - log(1 - D)."""
 
-    def __init__(self, demos: Demonstrations, config: TrainConfig, generator: torch.Generator) -> None:
-        if config.method not in USES_ACTIONS:
-            raise ValueError(f"unknown discriminator method {config.method!r}; expected one of {list(USES_ACTIONS)}")
-        self.method, self.config, self.generator = config.method, config, generator
+    def __init__(
+        self,
+        demos: Demonstrations,
+        method: str,
+        config: DiscriminatorConfig,
+        generator: torch.Generator,
+        num_actions: int = 0,
+        cut_agent_at_goal: bool = True,
+    ) -> None:
+        """``num_actions``: the task's number of actions (the one-hot width of discrete actions in GAIL's D(s, a))."""
+        if method not in USES_ACTIONS:
+            raise ValueError(f"unknown discriminator method {method!r}; expected one of {list(USES_ACTIONS)}")
+        self.method, self.config, self.generator = method, config, generator
+        self.cut_agent_at_goal = cut_agent_at_goal
         if not USES_ACTIONS[self.method]:
             demos = demos.without_actions()  # learning from observation: the actions never enter
         expert = expert_transitions(demos)
-        self.num_actions = get_task(config.task).num_actions
+        self.num_actions = num_actions
         self.expert_inputs = discriminator_inputs(
             self.method, expert.states, expert.next_states, expert.actions, self.num_actions
         )
@@ -108,12 +117,12 @@ class DiscriminatorReward(RewardSource):
             input_shape,
             members=1,
             hidden=(64,) if grid else (64, 64),
-            encoder=config.proximity_encoder,
+            encoder=config.encoder,
             activation=nn.ReLU if grid else nn.Tanh,
         )
         if config.spectral_norm:
             spectral_normalize(self.network)
-        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.discriminator_lr, fused=True)
+        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.lr, fused=True)
 
     def logits(self, inputs: torch.Tensor) -> torch.Tensor:
         """log D - log(1 - D) for discriminator inputs (B, *input): (B,)."""
@@ -139,10 +148,10 @@ class DiscriminatorReward(RewardSource):
 
     def update(self, rollout: Rollout) -> dict[str, float]:
         """One pass over the rollout's transitions, each minibatch with as many expert ones."""
-        agent = self.agent_inputs(rollout)[rollout.for_reward_learning(self.config.cut_agent_at_goal).flatten()]
+        agent = self.agent_inputs(rollout)[rollout.for_reward_learning(self.cut_agent_at_goal).flatten()]
         if not len(agent):  # every copy spent the whole rollout after its goal
             return {}
-        batch = self.config.discriminator_batch_size
+        batch = self.config.batch_size
         order = torch.randperm(len(agent), generator=self.generator)
         losses, expert_correct, agent_correct = [], [], []
         for start in range(0, len(agent), batch):

@@ -7,24 +7,24 @@ paths. It reads the expert's actions (learning from demonstration). Settings, an
 
 - Q network: the policy's CNN encoder (``encoder``) + hidden 64 with one Q per action
   (``common.ActionNetwork``), the shape of PPO's policy network (CNN, FC 64, 4 outputs).
-- Policy: Boltzmann, pi(a|s) proportional to exp(Q(s, a) / alpha), alpha = ``sqil_temperature``
+- Policy: Boltzmann, pi(a|s) proportional to exp(Q(s, a) / alpha), alpha = ``sqil.temperature``
   = 0.1 (untuned: rewards are 0 or 1 per step, so Q differs between actions by up to about 1, and
   0.1 makes the policy clearly prefer the better action while still sampling among near-equal
   ones); deterministic evaluation takes argmax Q.
   Exploration is this policy alone: no action noise (the authors' SQIL inherited a 0.03 noise).
 - Target: the soft Bellman backup y = r + gamma (1 - terminated) alpha logsumexp(Qbar(s') / alpha),
-  squared error, gamma = ``ppo.gamma`` = 0.99, Qbar a Polyak average of Q (``sqil_target_tau`` =
+  squared error, gamma = ``sqil.gamma`` = 0.99 (PPO's), Qbar a Polyak average of Q (``sqil.target_tau`` =
   0.005 per update). Reaching the goal terminates (no bootstrap); at the time limit the backup
   uses the true final s'.
 - Replay: all expert transitions (reward 1) and a FIFO of the last 100k agent transitions
-  (``sqil_buffer_size``, reward 0); each batch is half expert, half agent (``sqil_batch_size`` =
+  (``sqil.buffer_size``, reward 0); each batch is half expert, half agent (``sqil.batch_size`` =
   128: 64 + 64). Updates start once the agent replay holds half a batch.
 - Update-to-data ratio: one update per batched step of the ``num_envs`` = 32 environments, so 4
   replayed samples per environment step. PPO trains on each sample 4 times (4 epochs), so both
   spend about 4 gradient samples per environment step, and SQIL's wall-clock per 1M steps stays
   close to PPO's: measured on 16k steps, 1 thread, 2-core machine, SQIL took 1.2x the time of PPO
   with the bfs-oracle reward (GAIfO-s: 1.6x). The paper's SQIL ran 48 h against 3 h for PPO.
-- Adam, lr 3e-4 (``sqil_lr``; untuned, a usual rate for Q-learning with Adam).
+- Adam, lr 3e-4 (``sqil.lr``; untuned, a usual rate for Q-learning with Adam).
 - Evaluation every ``eval_interval * num_envs * num_steps`` steps (40,960), as the PPO methods.
 """
 
@@ -43,7 +43,7 @@ from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import ActionNetwork, expert_transitions
 from goalprox_tutorial.config import TrainConfig
-from goalprox_tutorial.rollouts import collect_rollout
+from goalprox_tutorial.rollouts import RingBuffer, collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
 
@@ -69,34 +69,22 @@ class SoftQNetwork(nn.Module):
         return actions, dist.log_prob(actions)
 
 
-class TransitionBuffer:
-    """FIFO replay of the last ``capacity`` transitions, all with the same ``reward``."""
+class TransitionBuffer(RingBuffer):
+    """``RingBuffer`` of the last ``capacity`` transitions, all with the same ``reward``."""
 
     def __init__(self, capacity: int, reward: float) -> None:
-        self.capacity, self.reward = capacity, reward
-        self.data: dict[str, torch.Tensor] = {}  # allocated at the first ``add``
-        self.size, self._next = 0, 0
+        super().__init__(capacity)
+        self.reward = reward
 
     def add(
         self, states: torch.Tensor, actions: torch.Tensor, next_states: torch.Tensor, terminated: torch.Tensor
     ) -> None:
         """Append transitions: states, next_states (B, *state), actions (B,), terminated (B,) bool."""
-        batch = {"states": states, "actions": actions, "next_states": next_states, "terminated": terminated}
-        batch = {name: value[-self.capacity :] for name, value in batch.items()}
-        if not self.data:
-            self.data = {name: torch.zeros((self.capacity, *v.shape[1:]), dtype=v.dtype) for name, v in batch.items()}
-        slots = (self._next + torch.arange(len(batch["states"]))) % self.capacity
-        for name, value in batch.items():
-            self.data[name][slots] = value
-        self._next = int(slots[-1] + 1) % self.capacity
-        self.size = min(self.size + len(slots), self.capacity)
+        super().add(states=states, actions=actions, next_states=next_states, terminated=terminated)
 
     def sample(self, count: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
         """``count`` transitions drawn uniformly, with ``rewards`` (count,)."""
-        if self.size == 0:
-            raise RuntimeError("the buffer is empty")
-        idx = torch.randint(self.size, (count,), generator=generator)
-        return {**{name: value[idx] for name, value in self.data.items()}, "rewards": torch.full((count,), self.reward)}
+        return {**super().sample(count, generator), "rewards": torch.full((count,), self.reward)}
 
 
 def balanced_batch(
@@ -149,8 +137,8 @@ def train_sqil(
     command: str = "goalprox_tutorial.baselines.sqil.train_sqil(...)",
 ) -> TrainResult:
     """SQIL for ``config.total_steps`` environment steps; writes the files of ``training.train``."""
-    if config.sqil_batch_size < 2:
-        raise ValueError(f"sqil_batch_size must be at least 2 (half expert, half agent), got {config.sqil_batch_size}")
+    if config.sqil.batch_size < 2:
+        raise ValueError(f"sqil.batch_size must be at least 2 (half expert, half agent), got {config.sqil.batch_size}")
     run = start_run(config, out_dir, command, on_evaluation)
     demos = load_training_demos(config)
     if demos.actions is None:
@@ -158,17 +146,17 @@ def train_sqil(
     data = expert_transitions(demos)
     expert = TransitionBuffer(len(data.states), reward=1.0)
     expert.add(data.states, data.actions, data.next_states, data.terminal)
-    agent = TransitionBuffer(config.sqil_buffer_size, reward=0.0)
+    agent = TransitionBuffer(config.sqil.buffer_size, reward=0.0)
     spec = get_task(config.task)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
-    q_network = SoftQNetwork(spec.state_shape, spec.num_actions, config.encoder, config.sqil_temperature)
+    q_network = SoftQNetwork(spec.state_shape, spec.num_actions, config.policy.encoder, config.sqil.temperature)
     target_network = copy.deepcopy(q_network).requires_grad_(False)
-    optimizer = torch.optim.Adam(q_network.parameters(), lr=config.sqil_lr)
+    optimizer = torch.optim.Adam(q_network.parameters(), lr=config.sqil.lr)
 
     eval_every = config.eval_interval * config.num_envs * config.num_steps  # as the PPO methods
     batched_steps = config.total_steps // config.num_envs
-    half = config.sqil_batch_size // 2
+    half = config.sqil.batch_size // 2
     run.evaluate(q_network, 0, {})
     window: dict[str, list[float]] = {"losses/sqil": [], "sqil/q_expert": [], "sqil/q_agent": []}
     successes = episodes = 0
@@ -185,12 +173,12 @@ def train_sqil(
             agent.add(rollout.states[0], rollout.actions[0], rollout.next_states()[0], rollout.terminated[0])
             successes, episodes = successes + int(rollout.terminated.sum()), episodes + int(rollout.dones.sum())
             if agent.size >= half:
-                batch = balanced_batch(expert, agent, config.sqil_batch_size, run.generator)
-                loss, q_taken = sqil_loss(q_network, target_network, batch, config.ppo.gamma)
+                batch = balanced_batch(expert, agent, config.sqil.batch_size, run.generator)
+                loss, q_taken = sqil_loss(q_network, target_network, batch, config.sqil.gamma)
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()
-                polyak_update(target_network, q_network, config.sqil_target_tau)
+                polyak_update(target_network, q_network, config.sqil.target_tau)
                 window["losses/sqil"].append(loss.item())
                 window["sqil/q_expert"].append(q_taken[:half].mean().item())
                 window["sqil/q_agent"].append(q_taken[half:].mean().item())

@@ -1,0 +1,70 @@
+"""Named settings over ``TrainConfig``'s NAVIGATION defaults, as nested dicts (sections as dicts
+of their fields): each task's Tables 2-3 (``TASK_DEFAULTS``), the few-minute budget of notebooks
+and tests (``FAST``), and the protocols of ``PRESETS`` (the authors' code, the paper's ablations).
+``TrainConfig.for_task(task, fast=..., preset=...)`` applies them in this order."""
+
+from __future__ import annotations
+
+from typing import Any
+
+# Tables 2 and 3 for the tasks other than NAVIGATION, whose settings are TrainConfig's defaults.
+# PPO: Table 2's 3e-4 (NAVIGATION keeps the authors' 1e-3, see PPOConfig), 10 epochs x 32
+# minibatches, entropy 0.001, state normalisation on. Proximity: batch 128, 4,096 expert and
+# agent states per online update (authors' code), lambda 0.001 on FETCH; discriminators: batch
+# 128. The default setting is the paper's main one (Figure 5): MAZE2D 50%, FETCH noise 1.75.
+# FETCH evaluates every 20 updates (81,920 steps) instead of 10: it is physics-bound here, and one
+# evaluation (200 + 200 episodes of up to 60 steps) costs ~20 s, a third of a run at interval 10.
+# FETCH's PPO learning rate is the authors' code's 1e-3 (as NAVIGATION's), not Table 2's 3e-4:
+# measured on FETCH PUSH 1.75x, seed 0, goalprox with 3e-4 reached 0.06 at 164k steps and then
+# collapsed to 0.000 at 1M; with 1e-3 it reached 0.88 at 328k (data/diagnostics/fetch_push/).
+_CONTINUOUS: dict[str, Any] = {
+    "policy": {"normalize_obs": True},
+    "proximity": {"batch_size": 128, "online_samples": 4096},
+    "discriminator": {"batch_size": 128},
+    "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
+}
+_FETCH: dict[str, Any] = {
+    **_CONTINUOUS,
+    "noise": 1.75,
+    "eval_interval": 20,
+    "proximity": {**_CONTINUOUS["proximity"], "uncertainty_coef": 0.001},
+    "ppo": {**_CONTINUOUS["ppo"], "learning_rate": 1e-3},
+}
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "maze2d": {**_CONTINUOUS, "coverage": 0.5},
+    "fetch_push": _FETCH,
+    "fetch_pick": _FETCH,
+}
+# TrainConfig.for_task(task, fast=True): a few minutes on 2 CPU cores, the first 300k steps of a
+# full run (the same 5M-step learning-rate schedule), with smaller evaluations
+FAST: dict[str, Any] = {"total_steps": 300_000, "eval_interval": 6, "eval_episodes": 100}
+
+# The authors' public code (``goal_prox/main.py --alg dpf``, defaults of ``rl-toolkit/rlf/args.py``,
+# ``goal_prox/method/prox_func.py``) where it differs from this package's defaults, each piece a
+# field of its own: ``TrainConfig.for_task(task, preset="authors")``, ``train --preset authors``.
+# Runs with a preset are the variant ``<method>+<preset>`` in the results layout. "authors" is
+# NAVIGATION's protocol (its 100-step episodes); other tasks refuse it. The other presets are the
+# paper's ablations of goal proximity (Figure 8), one setting each, for every task.
+PRESET_TASKS = {"authors": ("navigation",)}  # presets not named here apply to every task
+PRESETS: dict[str, dict[str, Any]] = {
+    "no-online": {"proximity": {"online_update": False}},  # offline proximity only: Eq. 1, never Eq. 2
+    "no-uncertainty": {"proximity": {"uncertainty_coef": 0.0}},  # lambda = 0 in Eq. 5
+    "linear": {"proximity": {"label_kind": "linear"}},  # labels 1 - (T - t) / H instead of delta^(T - t)
+    "no-pretrain": {"proximity": {"pretrain_epochs": 0}},  # no offline pretraining (Eq. 1) before the loop
+    "ranking": {"proximity": {"loss": "ranking"}},  # Eq. 6 instead of regression to delta^(T - t)
+    "action-input": {"proximity": {"action_input": True}},  # f(s, a): proximity of the state and the action
+    "spectral-norm": {"discriminator": {"spectral_norm": True}},  # D's layers spectrally normalised (Figure 10)
+    "authors": {
+        "max_steps": 100,  # fourrooms.py: max_steps=100 (Table 1: 50); evaluation stays at Table 1's 50
+        "reward_update_first": True,  # module order [ProxFunc, PPO]
+        "policy": {"heads": "code"},
+        "proximity": {
+            "agent_data": "episodes",  # finished agent episodes with their final state s_T, all labelled 0
+            "agent_buffer_size": 10_000,
+            "agent_sample_replacement": False,
+            "head": "code",
+            "uncertainty_unbiased": True,
+        },
+        "ppo": {"bootstrap_truncation": False, "advantage_scope": "rollout"},
+    },
+}
