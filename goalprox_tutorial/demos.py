@@ -8,9 +8,18 @@ A demonstration set is a directory with two files:
   end —, ``lengths`` (num_demos,) the T_i, and ``actions`` (sum_i T_i,) the expert's actions,
   which only the learning-from-demonstration baselines (GAIL, BC, SQIL) may use;
 - ``metadata.json``: task, coverage and environment parameters, seed, expert, the command that
-  made it, package and dependency versions, counts and the sha256 of the arrays.
+  made it, package and dependency versions, counts, the sha256 of the arrays (``sha256``) and
+  the sha256 of the metadata itself (``metadata_sha256``, over every other entry: so the
+  environment ``params`` a set is used with cannot be edited unnoticed).
 
 The zip is written with fixed timestamps, so the same command writes the same bytes.
+
+``load_demos`` checks a set before it returns it: files, format, task, both hashes, shapes, and
+the content -- every trajectory has at least one transition, one action per transition (or no
+actions at all, as ``has_actions`` says), states finite, and the task's own encoding where it has
+one (NAVIGATION: one-hot cells, see ``tasks.navigation.first_invalid_state``). Sets written
+before ``metadata_sha256`` existed have none: the committed ones (``data/demos``) are checked
+against ``LEGACY_METADATA_SHA256``; for any other such set the metadata cannot be checked.
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ from typing import Any, Callable
 import numpy as np
 
 from goalprox_tutorial.artifacts import atomic_write, versions
+from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.experts import (
     bfs_expert_actions,
     fetch_pick_expert_actions,
@@ -40,6 +50,20 @@ FORMAT = "goalprox_tutorial.demos/1"
 ARRAYS_FILE = "demos.npz"
 METADATA_FILE = "metadata.json"
 _REQUIRED_METADATA = ("task", "params", "state_shape", "num_demos", "sha256")
+# metadata_sha256 of the sets committed under data/demos before metadata.json recorded it, by the
+# first 16 hex digits of their arrays' sha256: their params (and every other entry) are checked all the same
+LEGACY_METADATA_SHA256 = {
+    "75de2be4424894ec": "40992f8a8a20920f6d76d7ca6ea30e146c05d1abf092a26165fef1686d51415c",  # fetch_pick_noise1.0
+    "7b4dea1467a2c2b0": "dbeef02ac99bde621ad11abd4db430aa5691fc8fd2d367ea88b16a0a69329686",  # fetch_push_noise1.0
+    "d7c69bdceb8b2a82": "4924baffb55f64a237004ac2f3f5b812f894e823ea902566f891af96a0daf2dc",  # maze2d_cov0.25
+    "8418b6d120042544": "83a9b0359d624d9970076433608f31e980df91657495d3aebc7413cd469603f3",  # maze2d_cov0.5
+    "38a530c97ff829f0": "7eceb2628631b7997932d31ee8c4b7f4b7d8928c05c1519a6ab32dda3d996c8b",  # maze2d_cov0.75
+    "8d9fed411f3c7684": "f31d771f14158567fef868064c911e8c7a538eba8e321d27523547463bcea3c0",  # maze2d_cov1.0
+    "f0a6c1e9678b8afa": "5b01ef974ac35e89440da6ef3907fa435d5904676a6c9be33fc0b22e5735e2d1",  # navigation_cov0.25
+    "51a0105a66125e57": "27eb063ca0656d4b62e99d93050fa855c2296a5ddbd6865b832b65f045f1671c",  # navigation_cov0.5
+    "22929636905d48d8": "7ec0c78fd0fcc057e6890ff966802fa0e73f276275355856f94ff1a4b902ca1e",  # navigation_cov0.75
+    "1d63b5ea911b45c1": "b4402e323275dab4d0002872c5c3ea2c27a294fd45cbb48566f369353821087a",  # navigation_cov1.0
+}
 
 
 class DemoFileError(ValueError):
@@ -150,9 +174,10 @@ def collect_demos(
     there a failure is an error). Every trajectory ends at its goal.
     """
     spec = get_task(task)
-    if num_demos < 1:
-        raise ValueError(f"num_demos must be at least 1, got {num_demos}")
+    check_int("num_demos", num_demos, 1)
+    check_int("seed", seed, 0)
     max_steps = spec.default_max_steps if max_steps is None else max_steps
+    check_int("max_steps", max_steps, 1)
     knob = {"coverage": coverage} if spec.knob == "coverage" else {"noise": noise}
     env = make_env(task, num_envs=num_demos, max_steps=max_steps, **knob, **spec.demo_params)
     kept_obs: list[np.ndarray] = []
@@ -210,6 +235,14 @@ def arrays_sha256(arrays: dict[str, np.ndarray]) -> str:
     return digest.hexdigest()
 
 
+def metadata_sha256(metadata: dict[str, Any]) -> str:
+    """sha256 of ``metadata`` (as JSON: sorted keys, no spaces) without its own ``metadata_sha256``
+    entry: it covers ``task``, ``params``, the counts, the arrays' ``sha256`` and the rest."""
+    content = {key: value for key, value in metadata.items() if key != "metadata_sha256"}
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     """A compressed .npz archive, byte-for-byte reproducible (fixed timestamps, fixed order)."""
     buffer = io.BytesIO()
@@ -230,7 +263,7 @@ def save_demos(demos: Demonstrations, directory: str | os.PathLike) -> Path:
     arrays = _to_arrays(demos)
     metadata = {
         "format": FORMAT,
-        **demos.metadata,
+        **{key: value for key, value in demos.metadata.items() if key != "metadata_sha256"},
         "state_shape": list(demos.state_shape),
         "num_demos": len(demos),
         "num_transitions": demos.num_transitions,
@@ -238,6 +271,8 @@ def save_demos(demos: Demonstrations, directory: str | os.PathLike) -> Path:
         "sha256": arrays_sha256(arrays),
         "versions": versions(),
     }
+    metadata = json.loads(json.dumps(metadata))  # as it will be read back (tuples as lists)
+    metadata["metadata_sha256"] = metadata_sha256(metadata)
     # Arrays first: metadata carries their hash, so a crash in between is detected on load.
     atomic_write(directory / ARRAYS_FILE, _npz_bytes(arrays))
     atomic_write(directory / METADATA_FILE, (json.dumps(metadata, indent=2) + "\n").encode())
@@ -248,8 +283,9 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
     """Load the demonstration set in directory ``path`` (as written by ``save_demos``).
 
     With ``task`` the set must be for that task (and have its state shape). Raises
-    ``FileNotFoundError`` for a missing set and ``DemoFileError`` for a truncated, corrupt or
-    mismatched one; never unpickles anything.
+    ``FileNotFoundError`` for a missing set and ``DemoFileError`` (one line naming the file and,
+    for bad content, the trajectory and step) for a truncated, corrupt, edited or mismatched one
+    (the checks: module docstring); never unpickles anything.
     """
     directory = Path(path)
     hint = "make one with: python -m goalprox_tutorial demos --task ... --out DIR"
@@ -288,6 +324,14 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
             f"{directory / ARRAYS_FILE} does not match the sha256 in {METADATA_FILE}: "
             "the arrays were changed, truncated or belong to another set"
         )
+    # written before metadata_sha256 existed (no entry): only the committed sets can be checked
+    recorded = metadata.get("metadata_sha256", LEGACY_METADATA_SHA256.get(str(metadata["sha256"])[:16]))
+    checked = "metadata_sha256" in metadata or recorded is not None
+    if checked and metadata_sha256(metadata) != recorded:
+        raise DemoFileError(
+            f"{directory / METADATA_FILE} does not match its metadata_sha256: an entry (params, task, counts, ...) "
+            "was changed after the set was written"
+        )
     expected_shape = tuple(spec.state_shape)
     observations, lengths = arrays["observations"], arrays["lengths"]
     if tuple(observations.shape[1:]) != expected_shape or tuple(metadata["state_shape"]) != expected_shape:
@@ -295,10 +339,96 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
             f"{directory}: states of shape {observations.shape[1:]}, expected {expected_shape} "
             f"for task {metadata['task']!r}"
         )
+    if "state_layout" in metadata and list(metadata["state_layout"]) != list(spec.state_layout):
+        raise DemoFileError(
+            f"{directory}: states laid out as {metadata['state_layout']}, expected {list(spec.state_layout)}"
+        )
+    _check_lengths(directory, lengths, metadata)
     if observations.shape[0] != (lengths + 1).sum() or len(lengths) != metadata["num_demos"]:
         raise DemoFileError(f"{directory}: lengths do not add up to the stored observations")
+    _check_actions(directory, arrays.get("actions"), lengths, metadata, spec)
+    _check_states(directory, observations, lengths, spec)
     splits = np.cumsum(lengths + 1)[:-1]
     actions = None
     if "actions" in arrays:
         actions = np.split(arrays["actions"], np.cumsum(lengths)[:-1])
     return Demonstrations(np.split(observations, splits), actions, metadata)
+
+
+def _position(lengths: np.ndarray, index: int, states: bool) -> str:
+    """``index`` into the concatenated states (``states``) or actions as "trajectory i, state t"."""
+    sizes = lengths + 1 if states else lengths
+    trajectory = int(np.searchsorted(np.cumsum(sizes), index, side="right"))
+    step = index - int(np.cumsum(sizes)[trajectory - 1]) if trajectory else index
+    return f"trajectory {trajectory}, {'state' if states else 'action'} {step}"
+
+
+def _check_lengths(directory: Path, lengths: np.ndarray, metadata: dict[str, Any]) -> None:
+    """``lengths`` (num_demos,): integers >= 1, as many as ``num_demos``, summing to ``num_transitions``."""
+    if lengths.ndim != 1 or lengths.dtype.kind not in "iu":
+        raise DemoFileError(
+            f"{directory}: lengths must be integers of shape (num_demos,), got {lengths.dtype} {lengths.shape}"
+        )
+    if len(lengths) == 0:
+        raise DemoFileError(f"{directory}: the set holds no trajectories (lengths is empty)")
+    if lengths.min() < 1:
+        i = int(np.argmin(lengths))
+        raise DemoFileError(
+            f"{directory}: trajectory {i} has length {lengths[i]}; every trajectory needs >= 1 transition"
+        )
+    if "num_transitions" in metadata and int(lengths.sum()) != metadata["num_transitions"]:
+        raise DemoFileError(
+            f"{directory}: lengths add up to {int(lengths.sum())} transitions, "
+            f"metadata says num_transitions={metadata['num_transitions']}"
+        )
+
+
+def _check_actions(
+    directory: Path, actions: np.ndarray | None, lengths: np.ndarray, metadata: dict[str, Any], spec: Any
+) -> None:
+    """One action per transition, (sum T_i,) integers in the task's range or (sum T_i, action_dim)
+    finite floats; none at all where ``has_actions`` is False."""
+    has_actions = metadata.get("has_actions", actions is not None)
+    if has_actions != (actions is not None):
+        stored = "holds actions" if actions is not None else "holds no actions"
+        raise DemoFileError(f"{directory}: {ARRAYS_FILE} {stored} but metadata says has_actions={has_actions}")
+    if actions is None:
+        return
+    count = int(lengths.sum())
+    shape = (count, *spec.action_space.shape)
+    if actions.shape != shape:
+        raise DemoFileError(
+            f"{directory}: actions of shape {actions.shape}, expected {shape} (one per transition of lengths)"
+        )
+    if spec.discrete:
+        if actions.dtype.kind not in "iu":
+            raise DemoFileError(f"{directory}: actions must be integers for task {spec.name!r}, got {actions.dtype}")
+        bad = (actions < 0) | (actions >= spec.num_actions)
+        allowed = f"in 0..{spec.num_actions - 1}"
+    else:
+        if actions.dtype.kind != "f":
+            raise DemoFileError(f"{directory}: actions must be floats for task {spec.name!r}, got {actions.dtype}")
+        bad = ~np.isfinite(actions).reshape(count, -1).all(axis=1)
+        allowed = "finite"
+    if bad.any():
+        i = int(np.argmax(bad))
+        shown = " ".join(str(actions[i]).split())
+        raise DemoFileError(f"{directory}: {_position(lengths, i, False)} is {shown}, expected {allowed}")
+
+
+def _check_states(directory: Path, observations: np.ndarray, lengths: np.ndarray, spec: Any) -> None:
+    """Numeric and finite states, and the task's encoding (``TaskSpec.first_invalid_state``)."""
+    if observations.dtype.kind not in "iuf":
+        raise DemoFileError(f"{directory}: states must be numbers, got dtype {observations.dtype}")
+    if observations.dtype.kind == "f":
+        finite = np.isfinite(observations).reshape(len(observations), -1).all(axis=1)
+        if not finite.all():
+            i = int(np.argmin(finite))
+            raise DemoFileError(f"{directory}: {_position(lengths, i, True)} is not finite (NaN or inf)")
+    if spec.first_invalid_state is not None:
+        final = np.zeros(len(observations), dtype=bool)
+        final[np.cumsum(lengths + 1) - 1] = True
+        invalid = spec.first_invalid_state(observations, final)
+        if invalid is not None:
+            i, reason = invalid
+            raise DemoFileError(f"{directory}: {_position(lengths, i, True)}: {reason}")

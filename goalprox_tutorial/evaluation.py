@@ -17,6 +17,11 @@ from goalprox_tutorial.tasks import make_env
 
 EVAL_SEED_START = 1_000_000  # far from training seeds (run seed * 10_000 + env index) and demo seeds
 DEFAULT_EVAL_EPISODES = 200
+# A run of seed s resets its num_envs training copies with seed s * TRAINING_SEED_STRIDE (training.py,
+# baselines/bco.py and sqil.py: ``env.reset(seed=config.seed * 10_000)``), so copy i plays episodes
+# 0, 1, 2, ... of environment seed s * 10_000 + i; evaluation episode j is episode 0 of seed
+# EVAL_SEED_START + j. The two share an episode exactly when the seed ranges intersect.
+TRAINING_SEED_STRIDE = 10_000
 
 
 class Policy(Protocol):
@@ -31,6 +36,34 @@ def eval_seeds(count: int = DEFAULT_EVAL_EPISODES) -> np.ndarray:
     """The environment seeds of the evaluation episodes: episode ``i`` is the first episode of
     seed ``EVAL_SEED_START + i``."""
     return EVAL_SEED_START + np.arange(count)
+
+
+def training_env_seeds(seed: int, num_envs: int) -> range:
+    """The environment seeds of the training copies of a run of ``seed`` with ``num_envs`` copies."""
+    return range(seed * TRAINING_SEED_STRIDE, seed * TRAINING_SEED_STRIDE + num_envs)
+
+
+def seeds_overlap(seed: int, num_envs: int, eval_episodes: int) -> bool:
+    """Whether a training copy of run ``seed`` starts with one of the ``eval_episodes`` evaluation
+    episodes: the seed ranges [10_000 seed, 10_000 seed + num_envs) and [EVAL_SEED_START,
+    EVAL_SEED_START + eval_episodes) intersect. (Per-copy episode k >= 1 is a different draw, so
+    only these first episodes can coincide.)"""
+    train = training_env_seeds(seed, num_envs)
+    return train.start < EVAL_SEED_START + eval_episodes and EVAL_SEED_START < train.stop
+
+
+def check_seeds_apart(seed: int, num_envs: int, eval_episodes: int) -> None:
+    """Raise a one-line ``ValueError`` if the run's training episodes include evaluation episodes
+    (``seeds_overlap``): with the defaults (32 copies, 200 episodes) that is seed 100 only."""
+    if seeds_overlap(seed, num_envs, eval_episodes):
+        train = training_env_seeds(seed, num_envs)
+        stop = EVAL_SEED_START + eval_episodes
+        raise ValueError(
+            f"seed={seed} would train on evaluation episodes: its {num_envs} training envs are seeded "
+            f"[{train.start}, {train.stop}), the {eval_episodes} evaluation episodes [{EVAL_SEED_START}, {stop}); "
+            f"use a seed s with {TRAINING_SEED_STRIDE} * s + num_envs <= {EVAL_SEED_START} or "
+            f"{TRAINING_SEED_STRIDE} * s >= {stop}"
+        )
 
 
 @torch.no_grad()

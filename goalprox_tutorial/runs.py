@@ -1,6 +1,7 @@
 """A run's plumbing, shared by every trainer (Algorithm 1 and the baselines without PPO):
 validation, threads, seeding and precision (``start_run``), evaluations logged to
-``metrics.csv``, and the final files (``checkpoint.pt``, ``final.json`` with provenance).
+``metrics.csv``, and the final files (``checkpoint.pt``, ``final.json`` with provenance and the
+sha256 of ``checkpoint.pt``, which ``load_checkpoint`` checks before it unpickles anything).
 """
 
 from __future__ import annotations
@@ -22,8 +23,11 @@ import torch
 from goalprox_tutorial.artifacts import atomic_write, provenance
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations, load_demos
-from goalprox_tutorial.evaluation import Policy, goal_completion
+from goalprox_tutorial.evaluation import Policy, check_seeds_apart, goal_completion
 from goalprox_tutorial.rollouts import RewardSource
+
+CHECKPOINT_FILE = "checkpoint.pt"
+FINAL_FILE = "final.json"
 
 
 @dataclass
@@ -82,14 +86,15 @@ class Run:
         self, model: torch.nn.Module, checkpoint: dict[str, Any], reward_source: RewardSource | None = None
     ) -> TrainResult:
         """Write ``checkpoint.pt`` (``{"policy": model, **checkpoint, "config"}``, state dicts
-        only) and ``final.json``; return the result."""
+        only), then ``final.json`` with its ``checkpoint_sha256``; return the result."""
         result = TrainResult(model, reward_source or RewardSource(), self.metrics, self.config)
         if self.out is not None:
             buffer = io.BytesIO()
             torch.save({"policy": model.state_dict(), **checkpoint, "config": self.config.to_dict()}, buffer)
-            atomic_write(self.out / "checkpoint.pt", buffer.getvalue())
+            atomic_write(self.out / CHECKPOINT_FILE, buffer.getvalue())
             summary = final_summary(result, self.started)
-            atomic_write(self.out / "final.json", json.dumps(summary, indent=2) + "\n")
+            summary["checkpoint_sha256"] = hashlib.sha256(buffer.getvalue()).hexdigest()
+            atomic_write(self.out / FINAL_FILE, json.dumps(summary, indent=2) + "\n")
         return result
 
 
@@ -102,6 +107,7 @@ def start_run(
     """Validate, set threads, seed, pick the precision and take the provenance of a run; write
     ``config.json``. Every trainer (``train`` and the baselines without PPO) starts here."""
     config.validate()
+    check_seeds_apart(config.seed, config.num_envs, config.eval_episodes)
     torch.set_num_threads(config.torch_threads or os.cpu_count() or 1)
     torch.manual_seed(config.seed)
     # No weight cache: parameters change inside the autocast region (optimiser steps), and a
@@ -129,6 +135,45 @@ def start_run(
         on_evaluation,
         [],
     )
+
+
+class CheckpointError(ValueError):
+    """A ``checkpoint.pt`` that is not the one its ``final.json`` recorded (changed, truncated, swapped)."""
+
+
+def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
+    """The checkpoint of the finished run in ``run_dir``: ``{"policy": state dict, ..., "config": dict}``
+    as ``Run.finish`` wrote it.
+
+    ``checkpoint.pt`` is unpickled (``torch.load(..., weights_only=True)``) only after its sha256
+    matches the ``checkpoint_sha256`` in ``final.json``; a mismatch is a ``CheckpointError`` naming
+    the file. Runs finished before ``final.json`` recorded the hash have none: their checkpoint
+    loads unchecked (still with ``weights_only=True``). A missing ``checkpoint.pt`` or ``final.json``
+    (a run that did not finish) is a ``FileNotFoundError``.
+    """
+    directory = Path(run_dir)
+    path, final_path = directory / CHECKPOINT_FILE, directory / FINAL_FILE
+    for needed in (path, final_path):
+        if not needed.is_file():
+            raise FileNotFoundError(f"no {needed.name} in {directory}: expected {needed} (a finished run)")
+    try:
+        final = json.loads(final_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise CheckpointError(f"{final_path} is not valid JSON: {error}") from None
+    if not isinstance(final, dict):
+        raise CheckpointError(f"{final_path} is not a run summary (a JSON object)")
+    data = path.read_bytes()
+    recorded = final.get("checkpoint_sha256")  # None: written before the hash was recorded
+    if recorded is not None and hashlib.sha256(data).hexdigest() != recorded:
+        raise CheckpointError(
+            f"{path} does not match the checkpoint_sha256 in {final_path}: it was changed, truncated or "
+            "belongs to another run"
+        )
+    try:
+        return torch.load(io.BytesIO(data), weights_only=True)
+    except Exception as error:  # unpickling errors of a legacy checkpoint: one line naming the file
+        message = " ".join(str(error).split())[:200]
+        raise CheckpointError(f"{path} could not be loaded with weights_only=True: {message}") from None
 
 
 def load_training_demos(config: TrainConfig) -> Demonstrations:

@@ -27,9 +27,6 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from goalprox_tutorial.baselines import train_without_ppo
-from goalprox_tutorial.baselines.discriminators import DiscriminatorReward
-from goalprox_tutorial.baselines.oracle import BFSOracleReward
 from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings live in config.py)
     DISCRIMINATOR_METHODS,
     METHODS,
@@ -38,9 +35,9 @@ from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings
     PRESETS,
     TrainConfig,
 )
-from goalprox_tutorial.demos import Demonstrations
+from goalprox_tutorial.methods import make_reward_source, train_without_ppo  # noqa: F401 (re-exported)
 from goalprox_tutorial.ppo import ActorCritic, RunningMeanStd, compute_gae, ppo_update
-from goalprox_tutorial.proximity import GoalProximityReward
+from goalprox_tutorial.proximity import GoalProximityReward  # noqa: F401 (re-exported)
 from goalprox_tutorial.rollouts import (  # noqa: F401  (re-exported for the notebooks)
     FinishedEpisodes,
     RewardSource,
@@ -55,23 +52,6 @@ from goalprox_tutorial.tasks import get_task, make_env
 # The authors' logged "goal completion": mean success of the last 100 training episodes (stochastic
 # policy). Logged as ``train_goal_completion`` beside the fixed-seed evaluation's ``goal_completion``.
 TRAIN_WINDOW = 100
-
-
-def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: torch.Generator) -> RewardSource:
-    """The reward source of ``config.method``: goal proximity, a discriminator or the bfs-oracle."""
-    if config.method == "goalprox":
-        num_actions = get_task(config.task).num_actions
-        return GoalProximityReward(
-            demos, config.proximity, generator, config.max_steps, num_actions, config.cut_agent_at_goal
-        )
-    if config.method == "bfs-oracle":
-        return BFSOracleReward()
-    if config.method in DISCRIMINATOR_METHODS:
-        num_actions = get_task(config.task).num_actions
-        return DiscriminatorReward(
-            demos, config.method, config.discriminator, generator, num_actions, config.cut_agent_at_goal
-        )
-    raise ValueError(f"unknown method {config.method!r}; expected one of {list(PPO_METHODS)}")
 
 
 class ReturnNormalizer:

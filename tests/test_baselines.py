@@ -1,6 +1,7 @@
 """The baselines: discriminators (GAIfO-s, GAIfO, GAIL), BC, BCO, SQIL, and their CLI runs."""
 
 import csv
+import hashlib
 import json
 import subprocess
 import sys
@@ -20,7 +21,7 @@ from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.experiments import read_metrics
 from goalprox_tutorial.networks import EnsembleLinear
 from goalprox_tutorial.rollouts import Rollout, collect_rollout, evaluate_states
-from goalprox_tutorial.runs import TrainResult, final_summary
+from goalprox_tutorial.runs import TrainResult, final_summary, load_checkpoint
 from goalprox_tutorial.tasks import make_env
 from goalprox_tutorial.training import TrainConfig, make_reward_source, train
 
@@ -362,7 +363,9 @@ def test_cli_train_writes_the_same_files_for_every_method(tmp_path, method):
     config = json.loads((out / "config.json").read_text())
     started = {key: final[key] for key in ("command", "commit", "date", "machine", "versions", "config_sha256")}
     expected = final_summary(TrainResult(None, None, read_metrics(out), TrainConfig.from_dict(config)), started)
-    assert {k: v for k, v in final.items() if k != "finished"} == {k: v for k, v in expected.items() if k != "finished"}
+    own = ("finished", "checkpoint_sha256")  # written by Run.finish alone
+    assert {k: v for k, v in final.items() if k not in own} == {k: v for k, v in expected.items() if k not in own}
     assert final["method"] == config["method"] == method and "--method " + method in final["command"]
-    checkpoint = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert final["checkpoint_sha256"] == hashlib.sha256((out / "checkpoint.pt").read_bytes()).hexdigest()
+    checkpoint = load_checkpoint(out)  # checks that hash before torch.load
     assert {"policy", "config"} <= set(checkpoint)

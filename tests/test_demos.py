@@ -32,6 +32,7 @@ from goalprox_tutorial.demos import (
     DemoFileError,
     Demonstrations,
     arrays_sha256,
+    metadata_sha256,
     save_demos,
 )
 from goalprox_tutorial.tasks import navigation as nav
@@ -230,6 +231,7 @@ def test_cli_regenerates_the_committed_quarter_set_byte_for_byte(tmp_path):
     assert (out / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
     new_meta = json.loads((out / METADATA_FILE).read_text())
     assert "versions" in new_meta
+    assert new_meta.pop("metadata_sha256") == metadata_sha256(new_meta)  # the committed set predates it
     new_meta.pop("versions"), meta.pop("versions")
     assert new_meta == meta
 
@@ -372,7 +374,8 @@ def test_wrong_state_shape(set_copy):
     arrays["observations"] = arrays["observations"][:, :18]  # (sum, 18, 19, 4)
     _rewrite_npz(set_copy / ARRAYS_FILE, arrays)
     meta = json.loads((set_copy / METADATA_FILE).read_text())
-    meta["sha256"] = arrays_sha256(arrays)  # consistent hash: only the shape is wrong
+    meta["sha256"] = arrays_sha256(arrays)  # consistent hashes: only the shape is wrong
+    meta["metadata_sha256"] = metadata_sha256(meta)
     (set_copy / METADATA_FILE).write_text(json.dumps(meta))
     with pytest.raises(DemoFileError, match="expected"):
         load_demos(set_copy)
@@ -385,6 +388,7 @@ def test_lengths_that_do_not_add_up(set_copy):
     _rewrite_npz(set_copy / ARRAYS_FILE, arrays)
     meta = json.loads((set_copy / METADATA_FILE).read_text())
     meta["sha256"] = arrays_sha256(arrays)
+    meta["metadata_sha256"] = metadata_sha256(meta)
     (set_copy / METADATA_FILE).write_text(json.dumps(meta))
     with pytest.raises(DemoFileError, match="lengths"):
         load_demos(set_copy)

@@ -24,6 +24,7 @@ class TaskSpec:
     ``state_layout`` names the entries of the state's last axis (NAVIGATION: the one-hot channels
     of every cell; vector tasks: every index); it is stored in demonstration metadata.
     ``action_space`` is one copy's; ``knob`` the generalisation setting ("coverage" or "noise").
+    ``first_invalid_state`` (or None) checks states against the task's encoding beyond their shape.
     """
 
     name: str
@@ -36,6 +37,9 @@ class TaskSpec:
     knob: str
     make_vec: Callable[..., VectorEnv]
     make_single: Callable[..., gym.Env]
+    # states (T, *state_shape), final (T,) bool -> (index, reason) of the first state that breaks the
+    # task's encoding, or None; demonstrations are checked with it on load (NAVIGATION's one-hot grid)
+    first_invalid_state: Callable[[np.ndarray, np.ndarray], tuple[int, str] | None] | None = None
 
     @property
     def discrete(self) -> bool:
@@ -59,6 +63,7 @@ TASKS: dict[str, TaskSpec] = {
         knob="coverage",
         make_vec=navigation.NavigationVecEnv,
         make_single=navigation.NavigationEnv,
+        first_invalid_state=navigation.first_invalid_state,
     ),
     "maze2d": TaskSpec(
         name="maze2d",

@@ -16,6 +16,12 @@ ended is reset in the same ``step`` call, ``obs`` holds its new first observatio
 last one is in ``info["final_obs"]`` (valid where ``info["_final_obs"]``). With
 ``autoreset_mode=AutoresetMode.DISABLED`` nothing is reset until ``reset()`` is called.
 
+Inputs are checked the same way for every task (``checked_seeds``, ``checked_actions``): a
+wrong type is a one-line ``TypeError``, a wrong value or shape a one-line ``ValueError``, each
+naming what was expected and what was got. Per-copy seeds are uint64 (``counter_random``), so a
+seed is an integer in [0, 2**64) and ``reset(seed=s)`` of N copies takes s in [0, 2**64 - N].
+The checks of ``step`` are a few numpy calls over the whole batch, no loop over copies.
+
 ``reached_goal`` (num_envs,) bool tells, for the current observation of each copy, whether its
 episode has already been at the goal (``info["at_goal"]`` of a task whose episodes go on there, as
 MAZE2D's; else ``terminated``, so on NAVIGATION and FETCH it is True only after an episode ended
@@ -24,11 +30,14 @@ without autoreset). Training uses it to cut agent trajectories at their first su
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
+
+from goalprox_tutorial.checks import check_int
 
 
 class BatchedTaskEnv(VectorEnv):
@@ -44,10 +53,8 @@ class BatchedTaskEnv(VectorEnv):
     ) -> None:
         if autoreset_mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
             raise ValueError(f"autoreset_mode must be SAME_STEP or DISABLED, got {autoreset_mode}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-        if max_steps < 1:
-            raise ValueError(f"max_steps must be at least 1, got {max_steps}")
+        check_int("num_envs", num_envs, 1)
+        check_int("max_steps", max_steps, 1)
         self.metadata = {"autoreset_mode": autoreset_mode, "render_modes": []}
         self.num_envs = int(num_envs)
         self.max_steps = int(max_steps)
@@ -82,6 +89,7 @@ class BatchedTaskEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Start a new episode in every copy. Returns obs (num_envs, *state) and an empty info."""
+        check_no_options(options)
         if seed is None:
             if self._needs_reset:  # never seeded: draw fresh entropy, as gymnasium does
                 entropy = np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0]
@@ -90,10 +98,7 @@ class BatchedTaskEnv(VectorEnv):
             else:
                 self._episodes += np.uint64(1)
         else:
-            seeds = np.arange(self.num_envs) + seed if np.isscalar(seed) else np.asarray(seed)
-            if seeds.shape != (self.num_envs,) or (seeds < 0).any():
-                raise ValueError(f"seed must be a non-negative int or {self.num_envs} of them")
-            self._seeds = seeds.astype(np.uint64)
+            self._seeds = checked_seeds(seed, self.num_envs)
             self._episodes[:] = 0
         self._needs_reset = False
         self._allocate()
@@ -124,18 +129,8 @@ class BatchedTaskEnv(VectorEnv):
         return obs, reward, terminated, truncated, info
 
     def _checked(self, actions: np.ndarray) -> np.ndarray:
-        """``actions`` as int64 (discrete) or float64 (continuous); a clear error if malformed."""
-        space = self.single_action_space
-        if isinstance(space, gym.spaces.Discrete):
-            actions = np.asarray(actions)
-            if actions.shape != (self.num_envs,) or not np.isin(actions, range(space.n)).all():
-                raise ValueError(f"actions must be {self.num_envs} integers in 0..{space.n - 1}, got {actions!r}")
-            return actions.astype(np.int64)
-        actions = np.asarray(actions, dtype=np.float64)
-        shape = (self.num_envs, *space.shape)
-        if actions.shape != shape or not np.isfinite(actions).all():
-            raise ValueError(f"actions must be finite, of shape {shape}, got shape {actions.shape}")
-        return actions
+        """``actions`` as int64 (num_envs,) or float64 (num_envs, action_dim) (``checked_actions``)."""
+        return checked_actions(actions, self.single_action_space, self.num_envs)
 
 
 class SingleTaskEnv(gym.Env):
@@ -165,15 +160,21 @@ class SingleTaskEnv(gym.Env):
         return self._batch.params
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Start episode 0 of ``seed`` (None or an integer in [0, 2**64)), or the next episode."""
+        if seed is not None and not _is_integer(seed):
+            raise TypeError(f"seed must be None or an integer in {_seed_range(1)}, got {_described(seed)}")
+        check_no_options(options)
+        seed = None if seed is None else int(seed)
+        obs, _ = self._batch.reset(seed=seed)  # checks the range before gymnasium's seeding sees it
         super().reset(seed=seed)
-        obs, _ = self._batch.reset(seed=seed)
         self._episode_over = False
         return obs[0], {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self._episode_over:
             raise RuntimeError("the episode is over: call reset()")
-        obs, reward, terminated, truncated, info = self._batch.step(np.asarray(action)[None])
+        action = checked_actions(action, self.action_space, None)
+        obs, reward, terminated, truncated, info = self._batch.step(action[None])
         self._episode_over = bool(terminated[0] or truncated[0])
         return (
             obs[0],
@@ -188,3 +189,109 @@ class SingleTaskEnv(gym.Env):
 
     def _render(self) -> np.ndarray:
         raise NotImplementedError
+
+
+# --- input checks, shared by every task ---------------------------------------------------------
+
+SEED_BOUND = 2**64  # per-copy seeds are uint64 (counter_random)
+
+
+def _is_integer(value: Any) -> bool:
+    """A Python or numpy integer, not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
+def _described(value: Any) -> str:
+    """A short one-line description of ``value`` for an error message: its type and a short repr."""
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape} and dtype {value.dtype}"
+    text = " ".join(repr(value).split())
+    return f"{type(value).__name__} {text[:60] + '...' if len(text) > 60 else text}"
+
+
+def _seed_range(num_envs: int) -> str:
+    return f"[0, 2**64 - {num_envs}]"
+
+
+def checked_seeds(seed: Any, num_envs: int) -> np.ndarray:
+    """The per-copy seeds, uint64 (num_envs,), of ``reset(seed=seed)``: ``seed + i`` for an integer
+    ``seed`` in [0, 2**64 - num_envs], ``seed[i]`` for a list (tuple, 1-D integer array) of
+    ``num_envs`` integers in [0, 2**64). A one-line ``TypeError`` or ``ValueError`` otherwise."""
+    if _is_integer(seed):
+        if not 0 <= seed <= SEED_BOUND - num_envs:
+            copies = f" (copy i of {num_envs} is seeded seed + i)" if num_envs > 1 else ""
+            raise ValueError(f"seed must be an integer in {_seed_range(num_envs)}{copies}, got {int(seed)}")
+        return np.uint64(seed) + np.arange(num_envs, dtype=np.uint64)
+    expected = f"None, an integer in {_seed_range(num_envs)} or a list of {num_envs} integers in [0, 2**64)"
+    if isinstance(seed, np.ndarray):
+        if seed.dtype.kind not in "iu":
+            raise TypeError(f"seed must be {expected}, got {_described(seed)}")
+        if seed.shape != (num_envs,):
+            raise ValueError(f"seed must be a list of {num_envs} integers (one per copy), got {_described(seed)}")
+        if seed.dtype.kind == "i" and (seed < 0).any():
+            i = int(np.argmax(seed < 0))
+            raise ValueError(f"seed[{i}] must be an integer in [0, 2**64), got {seed[i]}")
+        return seed.astype(np.uint64)
+    if not isinstance(seed, (list, tuple)):
+        raise TypeError(f"seed must be {expected}, got {_described(seed)}")
+    if len(seed) != num_envs:
+        raise ValueError(f"seed must be a list of {num_envs} integers (one per copy), got a list of {len(seed)}")
+    # reset, not step: a Python pass over the list (numpy would turn [0, 2**63] into floats, [0, True] into ints)
+    if not all(type(value) is int for value in seed):  # the usual case is plain ints: the slower check only if not
+        for i, value in enumerate(seed):
+            if not _is_integer(value):
+                raise TypeError(f"seed[{i}] must be an integer in [0, 2**64), got {_described(value)}")
+    low, high = min(seed), max(seed)
+    if low < 0 or high >= SEED_BOUND:
+        i = list(seed).index(low if low < 0 else high)
+        raise ValueError(f"seed[{i}] must be an integer in [0, 2**64), got {int(seed[i])}")
+    return np.array(seed, dtype=np.uint64)
+
+
+def check_no_options(options: Any) -> None:
+    """``reset`` takes no options (gymnasium's ``reset_mask`` and others would be ignored): None or {}."""
+    if options is None or (isinstance(options, dict) and not options):
+        return
+    got = f"options with keys {sorted(map(str, options))}" if isinstance(options, dict) else _described(options)
+    raise ValueError(f"reset takes no options (None or {{}}; only seed), got {got}")
+
+
+def checked_actions(actions: Any, space: gym.Space, num_envs: int | None) -> np.ndarray:
+    """``actions`` of ``num_envs`` copies (None: the one action of a single env) in ``space``, one
+    copy's action space: Discrete(n) -> int64 (num_envs,) in start..start + n - 1; Box (d,) ->
+    float64 (num_envs, d), finite (the task clips values outside [-1, 1]). Integers of any dtype
+    are fine for both; floats for a discrete space, bools, strings are a ``TypeError``; a wrong
+    shape, an out-of-range or a non-finite value a ``ValueError``. A few numpy calls, no loop."""
+    noun = "action" if num_envs is None else "actions"
+    try:
+        actions = np.asarray(actions)
+    except (TypeError, ValueError):  # ragged nested lists, unsupported tensor dtypes
+        raise TypeError(f"{noun} must be an array of numbers, got {_described(actions)}") from None
+    kind = actions.dtype.kind
+    if isinstance(space, gym.spaces.Discrete):
+        first, last = int(space.start), int(space.start + space.n - 1)
+        allowed = f"integers in {first}..{last}" if num_envs is not None else f"an integer in {first}..{last}"
+        if kind not in "iu":
+            raise TypeError(f"{noun} must be {allowed} (Discrete({space.n})), got dtype {actions.dtype}")
+        shape = () if num_envs is None else (num_envs,)
+        if actions.shape != shape:
+            per_copy = "" if num_envs is None else " (one per copy)"
+            raise ValueError(f"{noun} must be {allowed} of shape {shape}{per_copy}, got shape {actions.shape}")
+        if actions.min() < first or actions.max() > last:
+            if num_envs is None:
+                raise ValueError(f"action must be {allowed}, got {actions}")
+            index = int(np.argmax((actions < first) | (actions > last)))
+            raise ValueError(f"actions must be {allowed}, got {actions[index]} at index {index}")
+        return actions.astype(np.int64, copy=False)
+    shape = tuple(space.shape) if num_envs is None else (num_envs, *space.shape)
+    if kind not in "iuf":
+        raise TypeError(f"{noun} must be real numbers (integers or floats), got dtype {actions.dtype}")
+    if actions.shape != shape:
+        dims = f"action_dim {space.shape[0]}"
+        dims = dims if num_envs is None else f"{num_envs} copies x {dims}"
+        raise ValueError(f"{noun} must have shape {shape} ({dims}), got shape {actions.shape}")
+    actions = actions.astype(np.float64, copy=False)
+    if not np.isfinite(actions).all():
+        index = np.unravel_index(np.argmax(~np.isfinite(actions)), shape)
+        raise ValueError(f"{noun} must be finite, got {actions[index]} at index {tuple(map(int, index))}")
+    return actions

@@ -220,7 +220,7 @@ class FetchVecEnv(BatchedTaskEnv):
             raise ValueError(f"unknown Fetch variant {variant!r}; expected one of {list(VARIANTS)}")
         self.variant = VARIANTS[variant]
         action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.variant.action_dim,), dtype=np.float32)
-        max_steps = self.variant.max_steps if max_steps is None else int(max_steps)
+        max_steps = self.variant.max_steps if max_steps is None else max_steps  # checked by the base class
         super().__init__(num_envs, max_steps, _observation_space(), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
         self.physics = physics(variant)

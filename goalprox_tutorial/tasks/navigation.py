@@ -150,6 +150,42 @@ def move_agents(walls: np.ndarray, agent: np.ndarray, actions: np.ndarray) -> np
     return np.where(blocked[:, None], agent, target)
 
 
+def first_invalid_state(states: np.ndarray, final: np.ndarray) -> tuple[int, str] | None:
+    """The index and a one-line reason of the first state in ``states`` (T, 19, 19, 4) that breaks
+    the encoding of the module docstring, or None if all keep it. ``final`` (T,) bool marks the
+    states that end a trajectory: only there may one cell hold both the agent and the goal.
+
+    Every channel is 0 or 1; every cell is exactly one of wall, empty, agent, goal (or agent and
+    goal together in a final state); each state has exactly one agent cell and one goal cell.
+    A few array operations over all states; a Python look at the one state it reports.
+    """
+    binary = ((states == 0) | (states == 1)).all(axis=(1, 2, 3))
+    sums = states.sum(axis=-1, dtype=np.int64)  # (T, 19, 19)
+    agent_and_goal = (states[..., AGENT] == 1) & (states[..., GOAL] == 1) & (sums == 2)
+    cells_ok = ((sums == 1) | (agent_and_goal & final[:, None, None])).all(axis=(1, 2))
+    agents = (states[..., AGENT] == 1).sum(axis=(1, 2))
+    goals = (states[..., GOAL] == 1).sum(axis=(1, 2))
+    valid = binary & cells_ok & (agents == 1) & (goals == 1)
+    if valid.all():
+        return None
+    i = int(np.argmin(valid))
+    state = states[i]
+    if not binary[i]:
+        row, col, channel = (int(x) for x in np.argwhere((state != 0) & (state != 1))[0])
+        return i, f"channel {CHANNEL_NAMES[channel]} of cell ({row}, {col}) is {state[row, col, channel]}, not 0 or 1"
+    if not cells_ok[i]:
+        ok = (sums[i] == 1) | (agent_and_goal[i] & final[i])
+        row, col = (int(x) for x in np.argwhere(~ok)[0])
+        channels = tuple(int(x) for x in state[row, col])
+        together = "" if final[i] else " (agent and goal share a cell only in a trajectory's final state)"
+        return i, (
+            f"cell ({row}, {col}) has (wall, empty, agent, goal) = {channels}, "
+            f"expected exactly one of them set{together}"
+        )
+    name, count = ("agent", agents[i]) if agents[i] != 1 else ("goal", goals[i])
+    return i, f"{count} {name} cells, expected exactly 1"
+
+
 def states_to_rgb(states: np.ndarray) -> np.ndarray:
     """Colour images (..., 19, 19, 3) uint8 of one-hot states (..., 19, 19, 4), for plots."""
     palette = np.array(

@@ -1,0 +1,61 @@
+"""The method registry: what each ``--method`` name builds.
+
+- the PPO methods (``config.PPO_METHODS``) differ only in their reward source for Algorithm 1:
+  ``make_reward_source`` gives goal proximity (``proximity.py``), a discriminator
+  (``baselines/discriminators.py``) or the bfs-oracle control (``baselines/oracle.py``);
+- BC, BCO and SQIL have trainers of their own (``TRAINERS``, in ``baselines/``), which
+  ``training.train`` hands them to through ``train_without_ppo``.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Callable
+
+import torch
+
+from goalprox_tutorial.baselines.bc import train_bc
+from goalprox_tutorial.baselines.bco import train_bco
+from goalprox_tutorial.baselines.discriminators import DiscriminatorReward
+from goalprox_tutorial.baselines.oracle import BFSOracleReward
+from goalprox_tutorial.baselines.sqil import train_sqil
+from goalprox_tutorial.config import DISCRIMINATOR_METHODS, PPO_METHODS, TrainConfig
+from goalprox_tutorial.demos import Demonstrations
+from goalprox_tutorial.proximity import GoalProximityReward
+from goalprox_tutorial.rollouts import RewardSource
+from goalprox_tutorial.runs import TrainResult
+from goalprox_tutorial.tasks import get_task
+
+TRAINERS = {"bc": train_bc, "bco": train_bco, "sqil": train_sqil}
+
+
+def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: torch.Generator) -> RewardSource:
+    """The reward source of ``config.method``, given only its own settings: goal proximity, a
+    discriminator or the bfs-oracle."""
+    num_actions = get_task(config.task).num_actions
+    if config.method == "goalprox":
+        return GoalProximityReward(
+            demos, config.proximity, generator, config.max_steps, num_actions, config.cut_agent_at_goal
+        )
+    if config.method == "bfs-oracle":
+        return BFSOracleReward()
+    if config.method in DISCRIMINATOR_METHODS:
+        return DiscriminatorReward(
+            demos, config.method, config.discriminator, generator, num_actions, config.cut_agent_at_goal
+        )
+    raise ValueError(f"unknown method {config.method!r}; expected one of {list(PPO_METHODS)}")
+
+
+def train_without_ppo(
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
+    command: str = "goalprox_tutorial.training.train(...)",
+) -> TrainResult:
+    """Run BC, BCO or SQIL (``config.method``) with the arguments of ``training.train``."""
+    if config.method not in TRAINERS:
+        raise ValueError(f"{config.method!r} is not a method with its own trainer; expected one of {list(TRAINERS)}")
+    if config.method == "sqil" and not get_task(config.task).discrete:
+        raise ValueError(f"sqil is implemented for discrete actions (NAVIGATION) only, not {config.task!r}")
+    return TRAINERS[config.method](config, out_dir, progress, on_evaluation, command)
