@@ -78,3 +78,16 @@ def overriding(base: dict, **overrides) -> dict:
     for name, value in overrides.items():
         merged[name] = {**base[name], **value} if isinstance(value, dict) and name in base else value
     return merged
+
+
+# CLI flags that give every network of a run the small strided encoder (fast tests)
+STRIDED_FLAGS = [
+    "--policy-encoder",
+    "strided",
+    "--proximity-encoder",
+    "strided",
+    "--discriminator-encoder",
+    "strided",
+    "--bco-inverse-encoder",
+    "strided",
+]

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import pytest
+from helpers import STRIDED_FLAGS
 
 from goalprox_tutorial import experiments
 
@@ -17,14 +18,7 @@ PASSED_ON = [
     "1",
     "--eval-episodes",
     "8",
-    "--policy-encoder",
-    "strided",
-    "--proximity-encoder",
-    "strided",
-    "--discriminator-encoder",
-    "strided",
-    "--bco-inverse-encoder",
-    "strided",
+    *STRIDED_FLAGS,
     "--bc-max-epochs",
     "2",
 ]

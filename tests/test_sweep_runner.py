@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import STRIDED_FLAGS
 
 from goalprox_tutorial import experiments
 from goalprox_tutorial.experiments import run_is_finished
@@ -25,14 +26,7 @@ TINY = [
     "1",
     "--eval-episodes",
     "8",
-    "--policy-encoder",
-    "strided",
-    "--proximity-encoder",
-    "strided",
-    "--discriminator-encoder",
-    "strided",
-    "--bco-inverse-encoder",
-    "strided",
+    *STRIDED_FLAGS,
     "--proximity-pretrain-epochs",
     "1",
 ]

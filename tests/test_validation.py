@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import STRIDED_FLAGS
 
 from goalprox_tutorial import __main__ as cli
 from goalprox_tutorial.config import TrainConfig
@@ -24,14 +25,7 @@ TINY_FLAGS = [
     "16",
     "--eval-episodes",
     "4",
-    "--policy-encoder",
-    "strided",
-    "--proximity-encoder",
-    "strided",
-    "--discriminator-encoder",
-    "strided",
-    "--bco-inverse-encoder",
-    "strided",
+    *STRIDED_FLAGS,
     "--proximity-pretrain-epochs",
     "1",
     "--torch-threads",
