@@ -91,3 +91,22 @@ STRIDED_FLAGS = [
     "--bco-inverse-encoder",
     "strided",
 ]
+
+
+# the tiny NAVIGATION run of the training tests (sections as dicts; ``tiny_config`` merges overrides)
+TINY = dict(
+    num_envs=8,
+    num_steps=16,
+    eval_interval=1,
+    eval_episodes=8,
+    torch_threads=1,
+    policy={"encoder": "strided"},
+    proximity={"encoder": "strided", "pretrain_epochs": 1},
+)
+
+
+def tiny_config(base: dict, **overrides):
+    """The NAVIGATION ``TrainConfig`` of ``base`` (e.g. ``TINY``) with ``overrides`` (see ``overriding``)."""
+    from goalprox_tutorial.config import TrainConfig
+
+    return TrainConfig.for_task("navigation", **overriding(base, **overrides))

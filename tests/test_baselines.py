@@ -10,7 +10,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from helpers import DELTAS, overriding, single_cell
+from helpers import DELTAS, overriding, single_cell, tiny_config
+from helpers import TINY as BASE
 
 from goalprox_tutorial.baselines.bc import behavioural_cloning, policy_network, split_by_trajectory
 from goalprox_tutorial.baselines.bco import InverseDynamics, UniformPolicy, inverse_update, moved, train_bco
@@ -25,15 +26,9 @@ from goalprox_tutorial.runs import TrainResult, final_summary, load_checkpoint
 from goalprox_tutorial.tasks import make_env
 from goalprox_tutorial.training import TrainConfig, make_reward_source, train
 
-TINY = dict(
+TINY = overriding(
+    BASE,
     total_steps=2 * 8 * 16,
-    num_envs=8,
-    num_steps=16,
-    eval_interval=1,
-    eval_episodes=8,
-    torch_threads=1,
-    policy={"encoder": "strided"},
-    proximity={"encoder": "strided", "pretrain_epochs": 1},
     discriminator={"encoder": "strided"},
     bc={"max_epochs": 2},
     bco={"inverse_encoder": "strided", "pre_steps": 128},
@@ -44,7 +39,7 @@ WALL, AGENT, GOAL = 0, 2, 3
 
 def tiny(**overrides) -> TrainConfig:
     """The tiny NAVIGATION run with ``overrides`` (sections as dicts, merged over TINY's)."""
-    return TrainConfig.for_task("navigation", **overriding(TINY, **overrides))
+    return tiny_config(TINY, **overrides)
 
 
 def discriminator(demos: Demonstrations, method: str, generator: torch.Generator, **settings) -> DiscriminatorReward:

@@ -7,7 +7,8 @@ import re
 import numpy as np
 import pytest
 import torch
-from helpers import overriding
+from helpers import TINY as BASE
+from helpers import overriding, tiny_config
 
 from goalprox_tutorial.config import SECTIONS
 from goalprox_tutorial.ppo import ActorCritic, PPOConfig, ppo_update
@@ -22,23 +23,14 @@ from goalprox_tutorial.training import (
     train,
 )
 
-TINY = dict(
-    total_steps=3 * 8 * 16,
-    num_envs=8,
-    num_steps=16,
-    eval_interval=1,
-    eval_episodes=8,
-    torch_threads=1,
-    policy={"encoder": "strided"},
-    proximity={"encoder": "strided", "pretrain_epochs": 1},
-    discriminator={"encoder": "strided"},
-    bco={"inverse_encoder": "strided"},
+TINY = overriding(
+    BASE, total_steps=3 * 8 * 16, discriminator={"encoder": "strided"}, bco={"inverse_encoder": "strided"}
 )
 
 
 def tiny(**overrides) -> TrainConfig:
     """The tiny NAVIGATION run with ``overrides`` (sections as dicts, merged over TINY's)."""
-    return TrainConfig.for_task("navigation", **overriding(TINY, **overrides))
+    return tiny_config(TINY, **overrides)
 
 
 def _rollout(dones, states=None):

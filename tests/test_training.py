@@ -9,26 +9,18 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from helpers import overriding
+from helpers import TINY as BASE
+from helpers import overriding, tiny_config
 
 from goalprox_tutorial.ppo import ActorCritic
 from goalprox_tutorial.training import Rollout, TrainConfig, evaluate_states, train
 
-TINY = dict(
-    total_steps=2 * 8 * 16,
-    num_envs=8,
-    num_steps=16,
-    eval_interval=1,
-    eval_episodes=8,
-    torch_threads=1,
-    policy={"encoder": "strided"},
-    proximity={"encoder": "strided", "pretrain_epochs": 1},
-)
+TINY = overriding(BASE, total_steps=2 * 8 * 16)
 
 
 def tiny(**overrides) -> TrainConfig:
-    """The tiny NAVIGATION goalprox run with ``overrides`` (sections as dicts, merged over TINY's)."""
-    return TrainConfig.for_task("navigation", **overriding(TINY, **overrides))
+    """The tiny NAVIGATION run with ``overrides`` (sections as dicts, merged over TINY's)."""
+    return tiny_config(TINY, **overrides)
 
 
 def test_evaluate_states_uses_the_true_next_state():
