@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from goalprox_tutorial.artifacts import atomic_write
+from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.config import CHOICES, SECTIONS, field_help
 from goalprox_tutorial.demos import collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
@@ -153,13 +154,16 @@ def _comma_list(kind: type) -> Any:
 
 
 def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
-    from goalprox_tutorial.sweeps import run_sweep, sweep_runs
+    from goalprox_tutorial.sweeps import LocalProcesses, RayTasks, run_sweep, sweep_runs
 
     extra = args.extra
     reserved = [flag for flag in extra if flag.split("=")[0] in SWEEP_SETS]
     if reserved:
         raise ValueError(f"the sweep sets {reserved} for each run itself")
     build_parser().parse_args(["train", *extra, "--out", "-"])  # a bad flag fails here, not in every run
+    if args.processes is not None:
+        check_int("--processes", args.processes, 1)
+    check_int("--torch-threads", args.torch_threads, 1)
     knob = TASKS[args.task].knob
     values = args.coverages if knob == "coverage" else args.noises
     other = "--noises" if knob == "coverage" else "--coverages"
@@ -173,9 +177,19 @@ def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
         demos = TrainConfig.for_task(args.task, **{knob: value}).demos_path()
         if not (demos / "metadata.json").is_file():
             raise FileNotFoundError(f"no demonstration set at {demos} for {knob} {value}")
-    failures = run_sweep(
-        runs, args.total_steps, extra, args.processes, args.torch_threads, progress_every=args.progress_every
-    )
+    if args.address and args.backend != "ray":
+        raise ValueError("--address is the Ray cluster's; it needs --backend ray")
+    if args.backend == "ray":
+        launcher = RayTasks(args.address, args.processes, args.torch_threads)
+    else:
+        launcher = LocalProcesses(args.processes)
+    try:
+        failures = run_sweep(
+            runs, args.total_steps, extra, launcher, args.torch_threads, progress_every=args.progress_every
+        )
+    finally:
+        if isinstance(launcher, RayTasks):
+            launcher.close()
     if failures:
         raise RuntimeError(f"{len(failures)} of {len(runs)} runs failed")
 
@@ -274,7 +288,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--total-steps", type=int, default=TrainConfig().total_steps)
     sweep.add_argument("--out", default=str(RESULTS_ROOT), help="results root (default: data/results)")
-    sweep.add_argument("--processes", type=int, default=None, help="runs at a time (default: one per CPU core)")
+    sweep.add_argument(
+        "--processes",
+        type=int,
+        default=None,
+        help="runs at a time (default: one per CPU core, or the Ray cluster's CPUs)",
+    )
+    sweep.add_argument(
+        "--backend",
+        choices=("processes", "ray"),
+        default="processes",
+        help="processes on this machine, or Ray tasks (a local Ray instance, or the cluster at --address)",
+    )
+    sweep.add_argument("--address", default=None, help="with --backend ray: the cluster's head, HOST:PORT")
     sweep.add_argument("--torch-threads", type=int, default=1, help="threads per run (default: 1)")
     sweep.add_argument(
         "--progress-every",

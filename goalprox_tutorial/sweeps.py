@@ -13,6 +13,14 @@ A sweep can be stopped and trusted:
   (``run_is_finished``), so a rerun skips exactly what is done;
 - **progress**: a line per run start and end, and every ``progress_every`` seconds the running
   runs' latest step and goal completion.
+
+Two launchers start the runs, with the same commands, files, locks and resume rule:
+
+- ``LocalProcesses`` (the default): ``train`` processes on this machine, one per CPU core;
+- ``RayTasks`` (``sweep --backend ray [--address HOST:PORT]``): each run a Ray task of
+  ``torch_threads`` CPUs that starts the same ``train`` command on whichever node Ray picks, so a
+  sweep scales to a cluster. The results root must be one shared filesystem seen at the same path
+  by every node (e.g. NFS); the sweep (the Ray driver) holds the run locks on its own host.
 """
 
 from __future__ import annotations
@@ -28,7 +36,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable, Protocol
 
 from goalprox_tutorial.config import METHODS
 from goalprox_tutorial.experiments import RESULTS_ROOT, read_final, run_dir, run_is_finished, setting_name
@@ -204,35 +212,147 @@ def _stop(process: subprocess.Popen, grace_s: float = 10.0) -> None:
             continue
 
 
+def _start_train(command: list[str], log_path: Path, cwd: str | None = None) -> subprocess.Popen:
+    """``command`` as its own process group, output to ``log_path``, dying with its parent."""
+    with open(log_path, "w") as output:
+        return subprocess.Popen(
+            command,
+            cwd=cwd,
+            stdout=output,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            preexec_fn=_die_with_parent,
+        )
+
+
+class Launcher(Protocol):
+    """Starts, watches and stops ``train`` runs for ``run_sweep``."""
+
+    slots: int  # runs at a time
+
+    def start(self, command: list[str], directory: Path) -> Any:
+        """Start ``command`` (its output to ``<directory>/train.log``); returns a handle."""
+
+    def exit_code(self, handle: Any) -> int | None:
+        """The run's exit status, None while it runs."""
+
+    def stop(self, handle: Any) -> None:
+        """Stop the run and everything it started."""
+
+
+class LocalProcesses:
+    """Runs as ``train`` processes on this machine, ``slots`` at a time (default: one per core)."""
+
+    def __init__(self, slots: int | None = None) -> None:
+        self.slots = slots or os.cpu_count() or 1
+
+    def start(self, command: list[str], directory: Path) -> subprocess.Popen:
+        return _start_train(command, directory / "train.log")
+
+    def exit_code(self, handle: subprocess.Popen) -> int | None:
+        return handle.poll()
+
+    def stop(self, handle: subprocess.Popen) -> None:
+        _stop(handle)
+
+
+def _train_on_node(command: list[str], cwd: str, directory: str, lock: dict) -> int:
+    """A Ray task: check that this node sees the run directory (its lock, as the driver wrote it),
+    then run ``command`` with this node's Python and wait; a cancelled task stops its run."""
+    holder = RunLock(Path(directory)).holder()
+    if holder != lock:
+        raise RuntimeError(
+            f"{directory} (locked by the sweep on {lock['host']}) is not visible on node {socket.gethostname()}: "
+            "a Ray sweep needs its results root on a filesystem every node shares, at the same path"
+        )
+    process = _start_train([sys.executable, *command[1:]], Path(directory) / "train.log", cwd=cwd)
+    try:
+        return process.wait()
+    except BaseException:  # ray.cancel raises KeyboardInterrupt here
+        _stop(process)
+        raise
+
+
+class RayTasks:
+    """Runs as Ray tasks of ``torch_threads`` CPUs each, on a local Ray instance (``address``
+    None: ``ray.init(num_cpus=slots or os.cpu_count())``) or the cluster at ``address``.
+
+    ``slots``: runs at a time (default: as many as the cluster's CPUs hold)."""
+
+    def __init__(self, address: str | None = None, slots: int | None = None, torch_threads: int = 1) -> None:
+        try:
+            import ray
+        except ImportError as error:  # pragma: no cover - ray is in requirements.txt
+            raise ImportError("the ray backend needs ray: pip install ray") from error
+        self.ray = ray
+        if address is None:
+            ray.init(num_cpus=slots or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.slots = slots or max(1, cpus // torch_threads)
+        self.task = ray.remote(num_cpus=torch_threads, max_retries=0)(_train_on_node)
+        self.directories: dict[Any, Path] = {}
+
+    def start(self, command: list[str], directory: Path) -> Any:
+        lock = RunLock(directory).holder()
+        handle = self.task.remote(command, os.getcwd(), str(directory.resolve()), lock)
+        self.directories[handle] = directory
+        return handle
+
+    def exit_code(self, handle: Any) -> int | None:
+        ready, _ = self.ray.wait([handle], timeout=0)
+        if not ready:
+            return None
+        directory = self.directories.pop(handle)
+        try:
+            return int(self.ray.get(handle))
+        except self.ray.exceptions.RayError as error:  # the task itself failed: say why in train.log
+            with open(directory / "train.log", "a") as output:
+                output.write(f"the Ray task of this run failed: {error}\n")
+            return -1
+
+    def stop(self, handle: Any) -> None:
+        self.ray.cancel(handle)  # KeyboardInterrupt in the task: it stops its run
+        ready, _ = self.ray.wait([handle], timeout=15)
+        if not ready:
+            self.ray.cancel(handle, force=True)  # kills the worker; the run gets the parent-death signal
+
+    def close(self) -> None:
+        self.ray.shutdown()
+
+
 def run_sweep(
     runs: list[SweepRun],
     total_steps: int,
     extra_args: list[str],
-    processes: int | None = None,
+    launcher: Launcher | None = None,
     torch_threads: int = 1,
     log: Callable[[str], None] = print,
     progress_every: float = 60.0,
     poll_s: float = 0.5,
 ) -> list[SweepRun]:
-    """Run the unfinished ``runs``, ``processes`` at a time (default: one per CPU core), each a
-    ``train`` process with ``torch_threads`` threads, its output in ``<run>/train.log``. Runs
-    that another live sweep holds the lock of are left to it. Returns the failed runs; raises
-    ``SweepInterrupted`` on SIGINT/SIGTERM after stopping every run it started."""
+    """Run the unfinished ``runs``, ``launcher.slots`` at a time (default ``LocalProcesses()``:
+    one per CPU core), each a ``train`` process with ``torch_threads`` threads, its output in
+    ``<run>/train.log``. Runs that another live sweep holds the lock of are left to it. Returns
+    the failed runs; raises ``SweepInterrupted`` on SIGINT/SIGTERM after stopping every run it started."""
+    launcher = launcher or LocalProcesses()
     todo = [run for run in runs if not run.finished]
-    processes = processes or os.cpu_count() or 1
-    log(f"{len(runs) - len(todo)} of {len(runs)} runs already finished; running {len(todo)}, {processes} at a time")
+    log(
+        f"{len(runs) - len(todo)} of {len(runs)} runs already finished; running {len(todo)}, {launcher.slots} at a time"
+    )
     received: list[int] = []
     handlers = {
         sig: signal.signal(sig, lambda signum, _frame: received.append(signum))
         for sig in (signal.SIGINT, signal.SIGTERM)
     }
-    running: dict[SweepRun, tuple[subprocess.Popen, float, RunLock]] = {}
+    running: dict[SweepRun, tuple[Any, float, RunLock]] = {}
     failures, elsewhere, done = [], [], 0
     last_progress = time.monotonic()
     try:
         queue = list(todo)
         while (queue or running) and not received:
-            while queue and len(running) < processes and not received:
+            while queue and len(running) < launcher.slots and not received:
                 run = queue.pop(0)
                 lock = RunLock(run.directory)
                 if run.finished:  # meanwhile, by another sweep
@@ -241,18 +361,11 @@ def run_sweep(
                     elsewhere.append(run)
                     log(f"{run.name}: locked by another sweep ({lock.holder()}); left to it")
                     continue
-                with open(run.directory / "train.log", "w") as output:
-                    process = subprocess.Popen(
-                        run.command(total_steps, torch_threads, extra_args),
-                        stdout=output,
-                        stderr=subprocess.STDOUT,
-                        start_new_session=True,
-                        preexec_fn=_die_with_parent,
-                    )
-                running[run] = (process, time.perf_counter(), lock)
+                handle = launcher.start(run.command(total_steps, torch_threads, extra_args), run.directory)
+                running[run] = (handle, time.perf_counter(), lock)
                 log(f"start {run.name}")
-            for run, (process, start, lock) in list(running.items()):
-                code = process.poll()
+            for run, (handle, start, lock) in list(running.items()):
+                code = launcher.exit_code(handle)
                 if code is None:
                     continue
                 del running[run]
@@ -273,8 +386,8 @@ def run_sweep(
                 log("running: " + "; ".join(f"{run.name} {run.latest()}" for run in running))
             time.sleep(poll_s)
     finally:
-        for process, _, lock in running.values():
-            _stop(process)
+        for handle, _, lock in running.values():
+            launcher.stop(handle)
             lock.release()
         for sig, handler in handlers.items():
             signal.signal(sig, handler)

@@ -1,6 +1,7 @@
 """The sweep runner under faults: stopped by SIGINT or SIGTERM mid-run (no run survives it, a
 rerun finishes the rest and leaves finished runs untouched), two sweeps on one results root, a
-stale lock, and a final.json that does not belong to its config.json."""
+stale lock, and a final.json that does not belong to its config.json; and the Ray backend: the
+same files as the process pool, and the same stop."""
 
 import json
 import os
@@ -32,7 +33,7 @@ TINY = [
 ]
 
 
-def sweep(root: Path, seeds: str, total_steps: int, processes: int = 1) -> subprocess.Popen:
+def sweep(root: Path, seeds: str, total_steps: int, processes: int = 1, backend: str = "processes") -> subprocess.Popen:
     command = [
         sys.executable,
         "-m",
@@ -54,6 +55,8 @@ def sweep(root: Path, seeds: str, total_steps: int, processes: int = 1) -> subpr
         str(processes),
         "--progress-every",
         "1",
+        "--backend",
+        backend,
         *TINY,
     ]
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -200,3 +203,47 @@ def test_train_into_a_finished_run_refuses_unless_overwrite(tmp_path):
     assert replaced.returncode == 0, replaced.stderr
     assert json.loads((out / "final.json").read_text())["seed"] == 3 and run_is_finished(out)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no .new or .old left
+
+
+def run_files(root: Path, seed: int) -> dict[str, object]:
+    """What a run wrote, less what differs between two runs of it: wall-clock, dates, the results root."""
+    directory = run_path(root, seed)
+    final = json.loads((directory / "final.json").read_text())
+    for volatile in ("wall_time_s", "date", "finished"):
+        final.pop(volatile)
+    final["command"] = final["command"].replace(str(root), "ROOT")
+    metrics = [line.split(",") for line in (directory / "metrics.csv").read_text().splitlines()]
+    wall = metrics[0].index("wall_time_s")
+    return {
+        "final": final,
+        "config": (directory / "config.json").read_text(),
+        "metrics": [row[:wall] + row[wall + 1 :] for row in metrics],
+        "checkpoint": (directory / "checkpoint.pt").read_bytes(),
+    }
+
+
+def test_a_ray_sweep_writes_what_the_process_pool_writes(tmp_path):
+    pool, ray = tmp_path / "pool", tmp_path / "ray"
+    outputs = []
+    for root, backend in ((pool, "processes"), (ray, "ray")):
+        process = sweep(root, "0,1", 256, processes=2, backend=backend)
+        outputs.append(process.communicate(timeout=300)[0])
+        assert process.returncode == 0, outputs[-1]
+    assert "0 of 2 runs already finished; running 2, 2 at a time" in outputs[1]
+    for seed in (0, 1):
+        assert run_is_finished(run_path(ray, seed)) and not (run_path(ray, seed) / "run.lock").exists()
+        assert run_files(ray, seed) == run_files(pool, seed)
+    rerun = sweep(ray, "0,1", 256, backend="ray")  # resume: nothing left to do
+    assert "2 of 2 runs already finished; running 0" in rerun.communicate(timeout=120)[0]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_stopped_ray_sweep_stops_its_runs(tmp_path):
+    long = sweep(tmp_path, "0", 200 * 128, backend="ray")
+    wait_for(lambda: (run_path(tmp_path, 0) / "metrics.csv").is_file(), timeout=180)
+    assert train_processes(tmp_path)
+    long.send_signal(signal.SIGINT)
+    output = long.communicate(timeout=60)[0]
+    assert long.returncode != 0 and "stopped by SIGINT; interrupted runs: goalprox cov0.25 seed0" in output
+    wait_for(lambda: not train_processes(tmp_path), timeout=20)
+    assert not (run_path(tmp_path, 0) / "run.lock").exists() and not run_is_finished(run_path(tmp_path, 0))
