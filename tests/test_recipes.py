@@ -1,0 +1,50 @@
+"""The README's three recipes for reusing the helpers (``recipes/``), run small: the package's PPO
+on CartPole-v1, the goal-proximity reward on MountainCar-v0, a reward source of one's own in
+Algorithm 1."""
+
+import importlib.util
+import sys
+
+import numpy as np
+import pytest
+import torch
+from helpers import REPO_ROOT, TINY
+
+from goalprox_tutorial.training import TrainConfig
+
+
+def recipe(name: str):
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "recipes" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_package_s_ppo_learns_cartpole():
+    curve = recipe("ppo_cartpole").train_cartpole(total_steps=40_000)
+    assert np.nanmean(curve[:3]) < 50  # a random policy balances ~20 steps
+    assert np.nanmean(curve[-5:]) >= 200  # 500 is the most an episode can give
+
+
+@pytest.mark.filterwarnings("ignore:.*precision lowered")
+def test_the_proximity_reward_drives_mountaincar_to_the_flag(monkeypatch):
+    mountaincar = recipe("proximity_mountaincar")
+    demos = mountaincar.expert_demos()
+    flag = 2 * (0.5 + 1.2) / 1.8 - 1 - 1e-6  # x = 0.5 on [-1.2, 0.6], rescaled to [-1, 1]
+    assert len(demos) == 20 and all(o[-1, 0] >= flag > o[-2, 0] for o in demos.observations)
+    curve = mountaincar.train_with_proximity(total_steps=16 * 1024)
+    assert np.nanmean(curve[-4:]) >= 0.5
+    # the control: the same loop and budget with a reward of 0 never reaches the flag
+    monkeypatch.setattr(mountaincar.GoalProximityReward, "rewards", lambda self, r: (torch.zeros(r.actions.shape), {}))
+    assert np.nansum(mountaincar.train_with_proximity(total_steps=16 * 1024)) == 0
+
+
+def test_a_reward_source_of_one_s_own_runs_in_algorithm_1():
+    own = recipe("own_reward_source")
+    config = TrainConfig.for_task("navigation", **TINY, total_steps=3 * 8 * 16)
+    result = own.train_with_step_cost(config, step_cost=0.5)
+    assert isinstance(result.reward_source, own.ProximityWithStepCost)
+    last = result.metrics[-1]
+    assert last["mine/step_cost"] == 0.5 and "proximity/loss" in last  # its logs, and Eq. 2 still ran
+    assert last["reward/raw_mean"] < -0.4  # Eq. 5 is within [-1.01, 1]; the cost moves every reward down
