@@ -140,6 +140,7 @@ def test_success_ends_the_episode_and_autoresets():
     assert env.elapsed_steps[0] == 0
 
 
+@pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 @pytest.mark.parametrize("task", VARIANTS)
 def test_the_expert_succeeds_on_fresh_seeds_at_noise_1(task):
     env = fe.FetchVecEnv(task, 200, autoreset_mode=AutoresetMode.DISABLED)
@@ -165,6 +166,7 @@ def test_committed_fetch_demos(task, count):
         assert (np.linalg.norm(states[:-1, 0:3], axis=1) >= fe.SUCCESS_DISTANCE).all()
 
 
+@pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 def test_cli_regenerates_the_committed_push_set_byte_for_byte(tmp_path):
     reference = DEMOS_ROOT / "fetch_push_noise1.0"
     meta = json.loads((reference / METADATA_FILE).read_text())
@@ -179,6 +181,7 @@ def test_cli_regenerates_the_committed_push_set_byte_for_byte(tmp_path):
     assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
 
 
+@pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 @pytest.mark.parametrize("task, method", [("fetch_push", "goalprox"), ("fetch_pick", "bco")])
 def test_cli_trains_fetch(tmp_path, task, method):
     out = tmp_path / method
@@ -204,6 +207,8 @@ def test_cli_trains_fetch(tmp_path, task, method):
             "1",
             "--ppo-epochs",
             "1",
+            "--bc-max-epochs",  # BC and BCO's cloning: a few epochs test the same code as 200
+            "2",
             "--out",
             str(out),
             "--quiet",

@@ -328,7 +328,10 @@ def test_maze_settings_are_tables_2_and_3():
     assert TrainConfig.for_task("navigation") == TrainConfig()
 
 
-@pytest.mark.parametrize("method", ["goalprox", "gaifo-s", "gail", "bc", "bco"])
+# goalprox stays in the quick set; every method has a quick NAVIGATION CLI run in test_baselines
+@pytest.mark.parametrize(
+    "method", ["goalprox", *(pytest.param(m, marks=pytest.mark.slow) for m in ("gaifo-s", "gail", "bc", "bco"))]
+)
 def test_cli_trains_maze2d(tmp_path, method):
     out = tmp_path / method
     done = subprocess.run(
@@ -353,6 +356,8 @@ def test_cli_trains_maze2d(tmp_path, method):
             "1",
             "--ppo-epochs",
             "1",
+            "--bc-max-epochs",  # BC and BCO's cloning: a few epochs test the same code as 200
+            "2",
             "--out",
             str(out),
             "--quiet",

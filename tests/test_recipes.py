@@ -21,12 +21,14 @@ def recipe(name: str):
     return module
 
 
+@pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 def test_the_package_s_ppo_learns_cartpole():
     curve = recipe("ppo_cartpole").train_cartpole(total_steps=40_000)
     assert np.nanmean(curve[:3]) < 50  # a random policy balances ~20 steps
     assert np.nanmean(curve[-5:]) >= 200  # 500 is the most an episode can give
 
 
+@pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 @pytest.mark.filterwarnings("ignore:.*precision lowered")
 def test_the_proximity_reward_drives_mountaincar_to_the_flag(monkeypatch):
     mountaincar = recipe("proximity_mountaincar")

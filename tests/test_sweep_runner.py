@@ -89,7 +89,7 @@ def wait_for(condition, timeout: float = 120.0) -> None:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.slow)])
 def test_a_stopped_sweep_stops_its_runs_and_a_rerun_finishes_the_rest(tmp_path, sig):
     first = sweep(tmp_path, "0", 256)  # a short run to finish
     assert first.wait(timeout=300) == 0, first.stdout.read()
@@ -222,6 +222,7 @@ def run_files(root: Path, seed: int) -> dict[str, object]:
     }
 
 
+@pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 def test_a_ray_sweep_writes_what_the_process_pool_writes(tmp_path):
     pool, ray = tmp_path / "pool", tmp_path / "ray"
     outputs = []
@@ -237,6 +238,7 @@ def test_a_ray_sweep_writes_what_the_process_pool_writes(tmp_path):
     assert "2 of 2 runs already finished; running 0" in rerun.communicate(timeout=120)[0]
 
 
+@pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_stopped_ray_sweep_stops_its_runs(tmp_path):
     long = sweep(tmp_path, "0", 200 * 128, backend="ray")
