@@ -14,6 +14,7 @@ reference implementation they check against:
 - ``baselines``   GAIfO-s, GAIfO, GAIL, BC, BCO, SQIL                                 (notebook 03b)
 - ``runs``, ``experiments``, ``sweeps``  run files, the results layout, sweeps
 - ``plotting``, ``widgets``  figures and an interactive demonstration browser
+- ``exercises``, ``modes``  the notebooks' exercise checks and solutions, their fast/load/full modes
 
 Every module is importable from the top: ``import goalprox_tutorial as gp; gp.proximity``.
 
@@ -42,6 +43,7 @@ SUBMODULES = (
     "experiments",
     "experts",
     "exercises",
+    "modes",
     "networks",
     "plotting",
     "ppo",

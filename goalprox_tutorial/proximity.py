@@ -353,3 +353,6 @@ class GoalProximityReward(RewardSource):
 
     def state_dict(self) -> dict[str, Any]:
         return {"ensemble": self.ensemble.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.ensemble.load_state_dict(state["ensemble"])

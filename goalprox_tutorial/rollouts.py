@@ -173,6 +173,11 @@ class RewardSource:
     def state_dict(self) -> dict[str, Any]:
         return {}
 
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what ``state_dict`` saved (a trained run's reward source: ``training.load_trained``)."""
+        if state:
+            raise ValueError(f"{type(self).__name__} has no state to load, got {sorted(state)}")
+
 
 class RingBuffer:
     """FIFO of the last ``capacity`` rows of named tensors, sampled uniformly: the replay of every

@@ -137,6 +137,22 @@ def start_run(
     )
 
 
+# sha256 of the committed checkpoints whose final.json predates checkpoint_sha256, in the format of
+# ``sha256sum`` (check them with ``cd data/results && sha256sum -c SHA256SUMS``)
+COMMITTED_SUMS = Path(__file__).resolve().parents[1] / "data" / "results" / "SHA256SUMS"
+
+
+def committed_sha256(path: Path) -> str | None:
+    """The sha256 that ``COMMITTED_SUMS`` records for ``path`` (None if it records none)."""
+    try:
+        relative = path.resolve().relative_to(COMMITTED_SUMS.parent).as_posix()
+        lines = COMMITTED_SUMS.read_text().splitlines()
+    except (ValueError, FileNotFoundError):
+        return None
+    sums = {name.strip(): digest for digest, name in (line.split(maxsplit=1) for line in lines if line.strip())}
+    return sums.get(relative)
+
+
 class CheckpointError(ValueError):
     """A ``checkpoint.pt`` that is not the one its ``final.json`` recorded (changed, truncated, swapped)."""
 
@@ -147,9 +163,9 @@ def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
 
     ``checkpoint.pt`` is unpickled (``torch.load(..., weights_only=True)``) only after its sha256
     matches the ``checkpoint_sha256`` in ``final.json``; a mismatch is a ``CheckpointError`` naming
-    the file. Runs finished before ``final.json`` recorded the hash have none: their checkpoint
-    loads unchecked (still with ``weights_only=True``). A missing ``checkpoint.pt`` or ``final.json``
-    (a run that did not finish) is a ``FileNotFoundError``.
+    the file. For runs finished before ``final.json`` recorded the hash, the committed ones are
+    checked against ``data/results/SHA256SUMS``; others load unchecked (still ``weights_only=True``).
+    A missing ``checkpoint.pt`` or ``final.json`` (a run that did not finish) is a ``FileNotFoundError``.
     """
     directory = Path(run_dir)
     path, final_path = directory / CHECKPOINT_FILE, directory / FINAL_FILE
@@ -163,10 +179,12 @@ def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
     if not isinstance(final, dict):
         raise CheckpointError(f"{final_path} is not a run summary (a JSON object)")
     data = path.read_bytes()
-    recorded = final.get("checkpoint_sha256")  # None: written before the hash was recorded
+    recorded, where = final.get("checkpoint_sha256"), final_path
+    if recorded is None:  # written before final.json recorded the hash: a committed run's is in SHA256SUMS
+        recorded, where = committed_sha256(path), COMMITTED_SUMS
     if recorded is not None and hashlib.sha256(data).hexdigest() != recorded:
         raise CheckpointError(
-            f"{path} does not match the checkpoint_sha256 in {final_path}: it was changed, truncated or "
+            f"{path} does not match the checkpoint_sha256 in {where}: it was changed, truncated or "
             "belongs to another run"
         )
     try:

@@ -19,14 +19,17 @@ holds every setting.
 from __future__ import annotations
 
 import collections
+import json
 import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from goalprox_tutorial.baselines.bc import policy_network
 from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings live in config.py)
     DISCRIMINATOR_METHODS,
     METHODS,
@@ -35,6 +38,7 @@ from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings
     PRESETS,
     TrainConfig,
 )
+from goalprox_tutorial.experiments import config_from_json, read_metrics
 from goalprox_tutorial.methods import make_reward_source, train_without_ppo  # noqa: F401 (re-exported)
 from goalprox_tutorial.ppo import ActorCritic, RunningMeanStd, compute_gae, ppo_update
 from goalprox_tutorial.proximity import GoalProximityReward  # noqa: F401 (re-exported)
@@ -46,8 +50,8 @@ from goalprox_tutorial.rollouts import (  # noqa: F401  (re-exported for the not
     collect_rollout,
     evaluate_states,
 )
-from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run  # noqa: F401
-from goalprox_tutorial.tasks import get_task, make_env
+from goalprox_tutorial.runs import TrainResult, load_checkpoint, load_training_demos, start_run  # noqa: F401
+from goalprox_tutorial.tasks import make_env
 
 # The authors' logged "goal completion": mean success of the last 100 training episodes (stochastic
 # policy). Logged as ``train_goal_completion`` beside the fixed-seed evaluation's ``goal_completion``.
@@ -98,17 +102,9 @@ class Learner:
 def make_learner(config: TrainConfig, generator: torch.Generator, reward_source: RewardSource | None = None) -> Learner:
     """Env -> policy -> reward source (``make_reward_source`` unless one is given) -> optimiser,
     in this order (the order fixes the random numbers of a seed)."""
-    spec = get_task(config.task)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
-    model = ActorCritic(
-        spec.state_shape,
-        env.single_action_space,
-        config.policy.encoder,
-        config.policy.shared_encoder,
-        config.policy.normalize_obs,
-        config.policy.heads,
-    )
+    model = policy_network(config)
     if reward_source is None:
         reward_source = make_reward_source(config, load_training_demos(config), generator)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
@@ -219,3 +215,23 @@ def train(
     bar.close()
     source = learner.reward_source
     return run.finish(learner.model, {"reward_source": source.state_dict()}, source)
+
+
+def load_trained(run_dir: str | os.PathLike) -> TrainResult:
+    """A finished run of goalprox, a discriminator baseline, BC or BCO, rebuilt without retraining:
+    its config (``config.json``), metrics, policy and trained reward source (``checkpoint.pt``,
+    checked by ``runs.load_checkpoint``). The reward source of BC and BCO is a ``RewardSource()``."""
+    directory = Path(run_dir)
+    checkpoint = load_checkpoint(directory)  # first: a clear error for an unfinished run
+    config = config_from_json(json.loads((directory / "config.json").read_text()))
+    if config.method in PPO_METHODS:
+        source = make_reward_source(config, load_training_demos(config), torch.Generator().manual_seed(config.seed))
+        source.load_state_dict(checkpoint.get("reward_source", {}))
+    elif config.method in ("bc", "bco"):
+        source = RewardSource()
+    else:
+        raise ValueError(f"load_trained rebuilds PPO methods, BC and BCO; {directory} holds a {config.method} run")
+    model = policy_network(config)
+    model.load_state_dict(checkpoint["policy"])
+    model.eval()
+    return TrainResult(model, source, read_metrics(directory), config)

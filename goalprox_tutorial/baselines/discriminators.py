@@ -174,3 +174,6 @@ class DiscriminatorReward(RewardSource):
 
     def state_dict(self) -> dict[str, Any]:
         return {"discriminator": self.network.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.network.load_state_dict(state["discriminator"])
