@@ -17,9 +17,9 @@ The zip is written with fixed timestamps, so the same command writes the same by
 ``load_demos`` checks a set before it returns it: files, format, task, both hashes, shapes, and
 the content -- every trajectory has at least one transition, one action per transition (or no
 actions at all, as ``has_actions`` says), states finite, and the task's own encoding where it has
-one (NAVIGATION: one-hot cells, see ``tasks.navigation.first_invalid_state``). Sets written
-before ``metadata_sha256`` existed have none: the committed ones (``data/demos``) are checked
-against ``LEGACY_METADATA_SHA256``; for any other such set the metadata cannot be checked.
+one (NAVIGATION: one-hot cells, see ``tasks.navigation.first_invalid_state``). The committed
+sets (``data/demos``) have no ``metadata_sha256`` entry: their metadata is checked against
+``LEGACY_METADATA_SHA256``; for any other set without the entry it cannot be checked.
 """
 
 from __future__ import annotations
@@ -50,8 +50,8 @@ FORMAT = "goalprox_tutorial.demos/1"
 ARRAYS_FILE = "demos.npz"
 METADATA_FILE = "metadata.json"
 _REQUIRED_METADATA = ("task", "params", "state_shape", "num_demos", "sha256")
-# metadata_sha256 of the sets committed under data/demos before metadata.json recorded it, by the
-# first 16 hex digits of their arrays' sha256: their params (and every other entry) are checked all the same
+# metadata_sha256 of the sets committed under data/demos, whose metadata.json has no metadata_sha256 entry,
+# by the first 16 hex digits of their arrays' sha256: their params (and every other entry) are checked all the same
 LEGACY_METADATA_SHA256 = {
     "75de2be4424894ec": "40992f8a8a20920f6d76d7ca6ea30e146c05d1abf092a26165fef1686d51415c",  # fetch_pick_noise1.0
     "7b4dea1467a2c2b0": "dbeef02ac99bde621ad11abd4db430aa5691fc8fd2d367ea88b16a0a69329686",  # fetch_push_noise1.0
@@ -324,7 +324,8 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
             f"{directory / ARRAYS_FILE} does not match the sha256 in {METADATA_FILE}: "
             "the arrays were changed, truncated or belong to another set"
         )
-    # written before metadata_sha256 existed (no entry): only the committed sets can be checked
+    # a metadata.json without a metadata_sha256 entry is checked only where LEGACY_METADATA_SHA256 holds its
+    # set (the committed ones)
     recorded = metadata.get("metadata_sha256", LEGACY_METADATA_SHA256.get(str(metadata["sha256"])[:16]))
     checked = "metadata_sha256" in metadata or recorded is not None
     if checked and metadata_sha256(metadata) != recorded:

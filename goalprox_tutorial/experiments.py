@@ -56,8 +56,8 @@ def config_sha256(directory: Path) -> str:
 
 def run_is_finished(directory: Path) -> bool:
     """True when ``directory`` holds a ``final.json`` that belongs to its ``config.json``: the
-    same config hash (runs made before the hash was recorded: the same task, method, seed and
-    knob value)."""
+    same config hash (a final.json without config_sha256: the same task, method, seed and knob
+    value)."""
     if not ((directory / "final.json").is_file() and (directory / "config.json").is_file()):
         return False
     final = read_final(directory)
@@ -158,7 +158,7 @@ def load_curves(task_dir: Path) -> dict[str, dict[str, list[list[dict[str, float
     return curves
 
 
-# Renamed fields of config.json files written before the sections (flat names -> section.field)
+# The flat names that config.json files without sections use -> section.field
 _FLAT_NAMES = {
     "encoder": "policy.encoder",
     "shared_encoder": "policy.shared_encoder",
@@ -199,8 +199,8 @@ _FLAT_NAMES = {
 
 def recorded_settings(saved: dict[str, Any]) -> dict[str, Any]:
     """The settings a run's ``config.json`` records, flat: ``{"seed": 0, "proximity.lr": 0.001, ...}``,
-    also for runs written before the sections (their flat names mapped to today's). Nothing is
-    filled in: a setting the file does not record is absent."""
+    also for files without sections (their flat names mapped to section.field). Nothing is filled
+    in: a setting the file does not record is absent."""
     flat: dict[str, Any] = {}
     for name, value in saved.items():
         if name in SECTIONS and isinstance(value, dict):
@@ -208,15 +208,16 @@ def recorded_settings(saved: dict[str, Any]) -> dict[str, Any]:
             continue
         targets = _FLAT_NAMES.get(name, name)
         flat.update({target: value for target in ((targets,) if isinstance(targets, str) else targets)})
-    if "sqil" not in saved and "ppo.gamma" in flat:  # SQIL discounted with PPO's gamma then
+    # a file without a sqil section records SQIL's discount only as ppo.gamma
+    if "sqil" not in saved and "ppo.gamma" in flat:
         flat["sqil.gamma"] = flat["ppo.gamma"]
     return flat
 
 
 def config_from_json(saved: dict[str, Any]) -> TrainConfig:
-    """The ``TrainConfig`` of a run's ``config.json`` (``recorded_settings``). Names this version
-    does not know are left out; settings the file does not record take today's defaults, which
-    may differ from what an old run used (``lr_schedule_steps`` before the 5M-step schedule)."""
+    """The ``TrainConfig`` of a run's ``config.json`` (``recorded_settings``). Names TrainConfig
+    lacks are left out; a setting the file does not record takes TrainConfig's default, which need
+    not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M)."""
     values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
     values.update({name: {} for name in SECTIONS})
     run_fields = {f.name for f in dataclasses.fields(TrainConfig)} - set(SECTIONS)

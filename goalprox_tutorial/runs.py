@@ -137,7 +137,7 @@ def start_run(
     )
 
 
-# sha256 of the committed checkpoints whose final.json predates checkpoint_sha256, in the format of
+# sha256 of the committed checkpoints whose final.json has no checkpoint_sha256, in the format of
 # ``sha256sum`` (check them with ``cd data/results && sha256sum -c SHA256SUMS``)
 COMMITTED_SUMS = Path(__file__).resolve().parents[1] / "data" / "results" / "SHA256SUMS"
 
@@ -163,7 +163,7 @@ def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
 
     ``checkpoint.pt`` is unpickled (``torch.load(..., weights_only=True)``) only after its sha256
     matches the ``checkpoint_sha256`` in ``final.json``; a mismatch is a ``CheckpointError`` naming
-    the file. For runs finished before ``final.json`` recorded the hash, the committed ones are
+    the file. Where ``final.json`` has no ``checkpoint_sha256``, a committed checkpoint is
     checked against ``data/results/SHA256SUMS``; others load unchecked (still ``weights_only=True``).
     A missing ``checkpoint.pt`` or ``final.json`` (a run that did not finish) is a ``FileNotFoundError``.
     """
@@ -180,7 +180,7 @@ def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
         raise CheckpointError(f"{final_path} is not a run summary (a JSON object)")
     data = path.read_bytes()
     recorded, where = final.get("checkpoint_sha256"), final_path
-    if recorded is None:  # written before final.json recorded the hash: a committed run's is in SHA256SUMS
+    if recorded is None:  # a final.json without the hash: a committed checkpoint's is in SHA256SUMS
         recorded, where = committed_sha256(path), COMMITTED_SUMS
     if recorded is not None and hashlib.sha256(data).hexdigest() != recorded:
         raise CheckpointError(
@@ -189,7 +189,7 @@ def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
         )
     try:
         return torch.load(io.BytesIO(data), weights_only=True)
-    except Exception as error:  # unpickling errors of a legacy checkpoint: one line naming the file
+    except Exception as error:  # a checkpoint that is not plain tensors: one line naming the file
         message = " ".join(str(error).split())[:200]
         raise CheckpointError(f"{path} could not be loaded with weights_only=True: {message}") from None
 

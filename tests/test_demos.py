@@ -4,6 +4,7 @@ of missing, truncated, corrupt or mismatched files."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -231,7 +232,8 @@ def test_cli_regenerates_the_committed_quarter_set_byte_for_byte(tmp_path):
     assert (out / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
     new_meta = json.loads((out / METADATA_FILE).read_text())
     assert "versions" in new_meta
-    assert new_meta.pop("metadata_sha256") == metadata_sha256(new_meta)  # the committed set predates it
+    # the committed metadata.json has no metadata_sha256 entry
+    assert new_meta.pop("metadata_sha256") == metadata_sha256(new_meta)
     new_meta.pop("versions"), meta.pop("versions")
     assert new_meta == meta
 
@@ -328,8 +330,10 @@ def test_changed_sha256_in_metadata(set_copy):
     path = set_copy / METADATA_FILE
     meta = json.loads(path.read_text())
     meta["sha256"] = ("0" if meta["sha256"][0] != "0" else "1") + meta["sha256"][1:]
+    meta["metadata_sha256"] = metadata_sha256(meta)  # a consistent metadata file: only the arrays' hash disagrees
     path.write_text(json.dumps(meta))
-    with pytest.raises(DemoFileError, match="sha256"):
+    message = f"{path.parent / ARRAYS_FILE} does not match the sha256 in {METADATA_FILE}: the arrays were changed"
+    with pytest.raises(DemoFileError, match=re.escape(message)):
         load_demos(set_copy)
 
 
@@ -444,6 +448,7 @@ def test_a_bare_npy_in_place_of_the_npz_is_refused(set_copy):
 def test_metadata_missing_a_key_is_refused(set_copy):
     meta = json.loads((set_copy / METADATA_FILE).read_text())
     del meta["state_shape"]
+    meta["metadata_sha256"] = metadata_sha256(meta)  # consistent hashes: only the missing key is wrong
     (set_copy / METADATA_FILE).write_text(json.dumps(meta))
-    with pytest.raises(DemoFileError):
+    with pytest.raises(DemoFileError, match=re.escape(f"{set_copy / METADATA_FILE} lacks ['state_shape']")):
         load_demos(set_copy)

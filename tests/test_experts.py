@@ -17,8 +17,17 @@ def _random_layouts(n, seed, coverage=1.0):
     return nav.walls_from_doors(doors), agent, goal
 
 
-def test_unreachable_is_minus_one():
-    assert UNREACHABLE == -1
+def test_a_walled_off_open_cell_is_minus_one():
+    walls, _, goal = _random_layouts(1, seed=5)
+    before = shortest_distances(walls, goal)[0]
+    cell = np.unravel_index(np.argmax(before), before.shape)  # the open cell farthest from the goal
+    assert before[cell] > 0
+    for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0)):  # wall in its four neighbours; it stays open
+        walls[0, cell[0] + dr, cell[1] + dc] = True
+    assert not walls[0][cell]
+    distances = shortest_distances(walls, goal)[0]
+    assert distances[cell] == UNREACHABLE == -1
+    np.testing.assert_array_equal(distances, python_bfs(walls[0], goal[0]))
 
 
 def test_shortest_distances_equal_python_bfs_on_navigation_layouts():

@@ -1,6 +1,6 @@
 """Every input of the environments, demonstration files, checkpoints and run seeds is checked: a bad one
 is a one-line ``TypeError`` (wrong type) or ``ValueError`` (wrong value) naming what was expected and
-what was got; valid inputs behave exactly as before the checks (fixed-seed rollout digests)."""
+what was got; valid inputs reproduce the recorded fixed-seed rollout digests."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ from goalprox_tutorial.evaluation import (
 from goalprox_tutorial.runs import CheckpointError, load_checkpoint, start_run
 from goalprox_tutorial.tasks import make_env, make_single_env
 from goalprox_tutorial.tasks.batched import checked_seeds
-from goalprox_tutorial.tasks.counter_random import splitmix64
+from goalprox_tutorial.tasks.counter_random import episode_random_bits, splitmix64
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMOS = ROOT / "data" / "demos"
@@ -285,7 +285,7 @@ def _digest_single(task: str, steps: int, seed: int) -> str:
     return digest.hexdigest()
 
 
-# computed with the code before the input checks (commit 96fef9f)
+# sha256 of fixed-seed rollouts: checking inputs must not change what valid inputs do
 ROLLOUT_DIGESTS = {
     "navigation": (
         300,
@@ -311,7 +311,7 @@ ROLLOUT_DIGESTS = {
 
 
 @pytest.mark.parametrize("task", ROLLOUT_DIGESTS)
-def test_fixed_seed_rollouts_are_unchanged_by_the_checks(task):
+def test_fixed_seed_rollouts_match_their_recorded_digests(task):
     steps, batch, single = ROLLOUT_DIGESTS[task]
     assert _digest_batch(task, 8, steps, 7) == batch
     assert _digest_single(task, min(steps, 60), 3) == single
@@ -330,7 +330,7 @@ def test_every_committed_set_loads_unchanged(name):
         np.testing.assert_array_equal(np.concatenate(demos.observations), archive["observations"])
         np.testing.assert_array_equal(np.concatenate(demos.actions), archive["actions"])
         np.testing.assert_array_equal(demos.lengths, archive["lengths"])
-    # written before metadata.json carried its own hash: checked through the legacy table
+    # the committed metadata.json has no metadata_sha256 entry: checked through LEGACY_METADATA_SHA256
     assert "metadata_sha256" not in meta
     assert LEGACY_METADATA_SHA256[meta["sha256"][:16]] == metadata_sha256(meta)
 
@@ -486,7 +486,7 @@ def test_saved_sets_record_the_metadata_hash_and_a_resave_recomputes_it(tmp_path
     # metadata_sha256 set to null is a mismatch, not a way around the check
     (first / METADATA_FILE).write_text(json.dumps({**meta, "metadata_sha256": None}))
     raises_one_line(DemoFileError, "does not match its metadata_sha256", load_demos, first)
-    # a set of unknown origin without metadata_sha256 (written before it existed) still loads unchecked
+    # a set without metadata_sha256 that LEGACY_METADATA_SHA256 does not hold loads unchecked
     del meta["metadata_sha256"]
     (first / METADATA_FILE).write_text(json.dumps(meta))
     assert len(load_demos(first)) == 3
@@ -609,8 +609,12 @@ def test_the_overlap_condition_is_exact(seed, num_envs, eval_episodes, overlap):
 
 
 def test_at_the_defaults_only_seed_100_overlaps():
-    seeds = np.arange(LIMIT)
-    overlapping = seeds[(seeds * 10_000 < EVAL_SEED_START + 200) & (EVAL_SEED_START < seeds * 10_000 + 32)]
+    defaults = TrainConfig.for_task("navigation")
+    num_envs, eval_episodes = defaults.num_envs, defaults.eval_episodes
+    assert [s for s in range(LIMIT) if seeds_overlap(s, num_envs, eval_episodes)] == [100]
+    seeds = np.arange(LIMIT)  # the same from the seed ranges, written out
+    train_start = seeds * TRAINING_SEED_STRIDE
+    overlapping = seeds[(train_start < EVAL_SEED_START + eval_episodes) & (EVAL_SEED_START < train_start + num_envs)]
     assert overlapping.tolist() == [100]
 
 
@@ -646,3 +650,21 @@ def test_no_other_valid_seed_shares_a_random_key_with_evaluation():
     targets = splitmix64(eval_seeds(200).astype(np.uint64)) >> k_bits
     position = np.minimum(np.searchsorted(high, targets), len(high) - 1)
     assert not (high[position] == targets).any()
+
+
+def test_the_package_draws_episode_bits_from_the_key_the_search_above_assumes():
+    """The search above computes keys itself; here the package's draws follow that formula: its bits
+    are the splitmix64 streams of splitmix64(splitmix64(t) ^ k), so (t, k) with
+    k = splitmix64(t) ^ splitmix64(e) draws exactly what evaluation episode 0 of seed e draws."""
+    rng = np.random.default_rng(0)
+    seeds = np.concatenate([rng.integers(0, LIMIT * TRAINING_SEED_STRIDE, 6), eval_seeds(2)]).astype(np.uint64)
+    episodes = np.array([0, 1, 2, 7, 2**20, 2**40, 0, 3], dtype=np.uint64)
+    keys = splitmix64(splitmix64(seeds) ^ episodes)
+    streams = splitmix64(np.arange(1, 5, dtype=np.uint64))
+    implied = splitmix64(keys[:, None] ^ streams[None, :]) >> np.uint64(11)
+    np.testing.assert_array_equal(episode_random_bits(seeds, episodes, 4), implied)
+    train, evaluation = seeds[:6], np.repeat(eval_seeds(1).astype(np.uint64), 6)
+    shared = splitmix64(train) ^ splitmix64(evaluation)  # the episode of each t whose key is e's first
+    at_eval = episode_random_bits(evaluation, np.zeros(6, dtype=np.uint64), 4)
+    np.testing.assert_array_equal(episode_random_bits(train, shared, 4), at_eval)
+    assert (episode_random_bits(train, shared ^ np.uint64(1), 4) != at_eval).all()

@@ -2,7 +2,10 @@
 source of one's own."""
 
 import ast
+import os
 import pathlib
+import subprocess
+import sys
 
 import torch
 
@@ -143,3 +146,18 @@ def test_collect_rollout_works_on_a_gymnasium_vector_env():
     next_step = gym.vector.SyncVectorEnv([lambda: gym.make("CartPole-v1")] * 2)  # NEXT_STEP: no final observations
     with pytest.raises(ValueError, match="SAME_STEP"):
         collect_rollout(next_step, model, next_step.reset(seed=0)[0], 5)
+
+
+def imported_mujoco_gl(**env: str) -> str:
+    """MUJOCO_GL after ``import goalprox_tutorial`` in a fresh interpreter whose environment lacks
+    DISPLAY and MUJOCO_GL, plus ``env``; "<unset>" if the import leaves it unset."""
+    environ = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MUJOCO_GL")} | env
+    code = "import goalprox_tutorial, os; print(os.environ.get('MUJOCO_GL', '<unset>'))"
+    done = subprocess.run([sys.executable, "-c", code], env=environ, capture_output=True, text=True, check=True)
+    return done.stdout.strip()
+
+
+def test_importing_the_package_picks_a_headless_backend_only_without_a_display_or_a_choice():
+    assert imported_mujoco_gl() == "osmesa"
+    assert imported_mujoco_gl(MUJOCO_GL="egl") == "egl"  # one's own choice is kept
+    assert imported_mujoco_gl(DISPLAY=":0") == "<unset>"  # with a display MuJoCo picks its own

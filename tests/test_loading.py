@@ -55,7 +55,9 @@ def test_a_checkpoint_that_differs_from_sha256sums_is_refused(tmp_path, monkeypa
     directory = tmp_path / "run"
     directory.mkdir()
     (directory / "checkpoint.pt").write_bytes(b"not the committed file")
-    (directory / "final.json").write_text(json.dumps({"task": "navigation"}))  # no checkpoint_sha256: an old run
+    (directory / "final.json").write_text(
+        json.dumps({"task": "navigation"})
+    )  # no checkpoint_sha256: checked against SHA256SUMS instead
     sums = tmp_path / "SHA256SUMS"
     sums.write_text(f"{'0' * 64}  run/checkpoint.pt\n")
     monkeypatch.setattr(runs, "COMMITTED_SUMS", sums)

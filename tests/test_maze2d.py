@@ -242,14 +242,25 @@ def test_disabled_autoreset_keeps_the_final_state():
 
 def test_next_cells_follow_shortest_paths():
     # from every cell, following next cells reaches every goal in exactly the BFS distance
+    cells = [tuple(cell) for cell in mz.FREE_CELLS.tolist()]
+    assert sorted(cells) == [(r, c) for r, row in enumerate(MEDIUM) for c, char in enumerate(row) if char == "."]
+    neighbours = [[j for j, other in enumerate(cells) if abs(other[0] - r) + abs(other[1] - c) == 1] for r, c in cells]
     for goal in range(26):
+        distance, queue = {goal: 0}, [goal]  # BFS over the free cells' adjacency
+        for cell in queue:
+            for nxt in neighbours[cell]:
+                if nxt not in distance:
+                    distance[nxt] = distance[cell] + 1
+                    queue.append(nxt)
+        assert len(distance) == 26  # the maze is connected
         for start in range(26):
             cell, steps = start, 0
             while cell != goal:
                 nxt = MAZE_NEXT_CELLS[goal, cell]
-                assert np.abs(mz.FREE_CELLS[nxt] - mz.FREE_CELLS[cell]).sum() == 1  # a neighbour
+                assert nxt in neighbours[cell]
                 cell, steps = nxt, steps + 1
                 assert steps <= 26
+            assert steps == distance[start]
     assert (np.diag(MAZE_NEXT_CELLS) == np.arange(26)).all()
 
 
@@ -304,7 +315,8 @@ def test_cli_regenerates_the_committed_half_set_byte_for_byte(tmp_path):
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
     new_meta = json.loads((tmp_path / "regen" / METADATA_FILE).read_text())
-    assert new_meta.pop("metadata_sha256") == metadata_sha256(new_meta)  # the committed set predates it
+    # the committed metadata.json has no metadata_sha256 entry
+    assert new_meta.pop("metadata_sha256") == metadata_sha256(new_meta)
     new_meta.pop("versions"), meta.pop("versions")
     assert new_meta == meta
 

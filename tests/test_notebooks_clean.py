@@ -27,7 +27,17 @@ def _check_clean(path):
     assert not dirty, f"{path.name} is not clean (clear all outputs before committing): " + "; ".join(dirty)
 
 
-@pytest.mark.skipif(not NOTEBOOKS, reason="no notebooks/*.ipynb yet")
+def test_the_glob_finds_the_notebooks():
+    assert NOTEBOOKS
+    names = {path.name for path in NOTEBOOKS}
+    assert {
+        "01_demonstrations.ipynb",
+        "02_offline_proximity.ipynb",
+        "03_online_training.ipynb",
+        "03b_baselines.ipynb",
+    } <= names
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
 def test_notebook_is_committed_clean(path):
     _check_clean(path)

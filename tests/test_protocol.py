@@ -150,6 +150,29 @@ def test_learning_rate_follows_the_5m_schedule_by_default():
     assert TrainConfig.for_task("navigation", fast=True).lr_schedule_steps == 5_000_000
 
 
+@pytest.mark.parametrize("lr_schedule_steps, horizon", [(2 * 8 * 16, 2 * 8 * 16), (0, 4 * 8 * 16)])
+def test_each_update_runs_at_the_scheduled_learning_rate(monkeypatch, lr_schedule_steps, horizon):
+    """Linear decay from ppo.learning_rate to 0 over lr_schedule_steps (0: over total_steps), set
+    before each update: 4 updates of 8 envs x 16 steps over a horizon of 2 updates run at
+    1, 1/2, 0, 0 of the initial rate; over total_steps at 1, 3/4, 1/2, 1/4."""
+    import goalprox_tutorial.training as training
+
+    rates = []
+    original = training.algorithm1_iteration
+
+    def recording(learner):
+        rates.append(learner.optimizer.param_groups[0]["lr"])
+        return original(learner)
+
+    monkeypatch.setattr(training, "algorithm1_iteration", recording)
+    config = tiny(total_steps=4 * 8 * 16, eval_interval=4, lr_schedule_steps=lr_schedule_steps)
+    train(config, progress=False)
+    steps_per_update, lr0 = config.num_envs * config.num_steps, config.ppo.learning_rate
+    expected = [lr0 * max(1 - (u - 1) * steps_per_update / horizon, 0) for u in range(1, 5)]
+    assert rates == pytest.approx(expected, rel=1e-12, abs=0)
+    assert rates[0] == lr0 and rates[-1] == (0 if lr_schedule_steps else lr0 / 4)
+
+
 def test_train_goal_completion_is_the_last_100_training_episodes(monkeypatch):
     # record every rollout's episodes and recompute the window independently
     import goalprox_tutorial.training as training

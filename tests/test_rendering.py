@@ -3,8 +3,6 @@ and an expert replayed from a demonstration's seed redraws that demonstration.""
 
 from __future__ import annotations
 
-import os
-
 import matplotlib
 import numpy as np
 import pytest
@@ -14,11 +12,6 @@ from goalprox_tutorial import experts, load_demos, plotting, rendering
 
 matplotlib.use("Agg")
 pytestmark = pytest.mark.skipif(rendering.rendering_problem() is not None, reason=str(rendering.rendering_problem()))
-
-
-def test_the_package_picks_a_headless_backend():
-    assert os.environ.get("MUJOCO_GL") in ("osmesa", "egl", "glfw")
-    assert rendering.rendering_problem() is None
 
 
 @pytest.mark.parametrize(

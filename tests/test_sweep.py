@@ -161,6 +161,21 @@ def test_plot_draws_the_training_episode_measure_and_names_unknown_keys(tmp_path
         "train_goal_completion",
     )
     assert done.returncode == 0, done.stderr
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from goalprox_tutorial.plotting import plot_sweep
+
+    curves = experiments.load_curves(tmp_path / "navigation")
+    for key, drawn in [
+        ("goal_completion", ["goalprox (2 seeds)", "bc (2 seeds)"]),
+        ("train_goal_completion", ["goalprox (2 seeds)"]),
+    ]:
+        figure = plot_sweep(curves, key)
+        assert [line.get_label() for line in figure.axes[0].get_lines()] == drawn
+        plt.close(figure)
     done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(tmp_path / "g.png"), "--key", "nope")
     assert done.returncode != 0 and "no run logs 'nope'" in done.stderr and "train_goal_completion" in done.stderr
 

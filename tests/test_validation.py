@@ -87,7 +87,7 @@ BAD_CONFIGS = [
     ("navigation", {"sqil": {"target_tau": 2.0}}, "sqil.target_tau must be in (0, 1]"),
     ("navigation", {"proximity": {"label_kind": "cosine"}}, "unknown proximity.label_kind 'cosine'"),
     ("navigation", {"policy": {"encoder": "resnet"}}, "unknown policy.encoder 'resnet'"),
-    # the old proximity_encoder was the encoder of all three
+    # each network has its own encoder setting
     ("navigation", {"proximity": {"encoder": "resnet"}}, "unknown proximity.encoder 'resnet'"),
     ("navigation", {"discriminator": {"encoder": "resnet"}}, "unknown discriminator.encoder 'resnet'"),
     ("navigation", {"bco": {"inverse_encoder": "resnet"}}, "unknown bco.inverse_encoder 'resnet'"),
