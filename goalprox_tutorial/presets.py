@@ -44,7 +44,7 @@ FAST: dict[str, Any] = {"total_steps": 300_000, "eval_interval": 6, "eval_episod
 # field of its own: ``TrainConfig.for_task(task, preset="authors")``, ``train --preset authors``.
 # Runs with a preset are the variant ``<method>+<preset>`` in the results layout. "authors" is
 # NAVIGATION's protocol (its 100-step episodes); other tasks refuse it. The other presets are the
-# paper's ablations of goal proximity (Figure 8), one setting each, for every task.
+# paper's ablations of goal proximity (Figures 8-10), one setting each, for every task.
 PRESET_TASKS = {"authors": ("navigation",)}  # presets not named here apply to every task
 PRESETS: dict[str, dict[str, Any]] = {
     "no-online": {"proximity": {"online_update": False}},  # offline proximity only: Eq. 1, never Eq. 2
@@ -54,6 +54,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "ranking": {"proximity": {"loss": "ranking"}},  # Eq. 6 instead of regression to delta^(T - t)
     "action-input": {"proximity": {"action_input": True}},  # f(s, a): proximity of the state and the action
     "spectral-norm": {"discriminator": {"spectral_norm": True}},  # D's layers spectrally normalised (Figure 10)
+    # Figure 9: the discount of the labels delta^(T - t) (0.95 is the default)
+    **{f"delta{delta}": {"proximity": {"delta": delta}} for delta in (0.8, 0.9, 0.99)},
     "authors": {
         "max_steps": 100,  # fourrooms.py: max_steps=100 (Table 1: 50); evaluation stays at Table 1's 50
         "reward_update_first": True,  # module order [ProxFunc, PPO]

@@ -284,6 +284,9 @@ def _flat(config: TrainConfig) -> dict:
         ("ranking", "proximity", "loss", "ranking"),
         ("action-input", "proximity", "action_input", True),
         ("spectral-norm", "discriminator", "spectral_norm", True),
+        ("delta0.8", "proximity", "delta", 0.8),
+        ("delta0.9", "proximity", "delta", 0.9),
+        ("delta0.99", "proximity", "delta", 0.99),
     ],
 )
 def test_an_ablation_preset_changes_its_one_setting(preset, section, field, value):
