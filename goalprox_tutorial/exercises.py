@@ -9,6 +9,7 @@ crashes is reported), so a notebook with an unfinished exercise still runs from 
     notebook 02: labels_until_first_goal
     notebook 03: gae
     notebook 03b: discriminator_loss, adversarial_reward
+    notebook 04: ranking_loss_within
 """
 
 from __future__ import annotations
@@ -187,6 +188,32 @@ def check_adversarial_reward(learner: Callable[[torch.Tensor], torch.Tensor | No
     return _report("adversarial_reward", wrong, len(d))
 
 
+def check_ranking_loss_within(
+    learner: Callable[[torch.Tensor, torch.Tensor], torch.Tensor | None], count: int = 30
+) -> bool:
+    """``learner(earlier (M, B), later (M, B)) -> loss``: Eq. 6's within-demonstration part, the
+    cross-entropy of ranking each later state above the earlier one, averaged over pairs and summed
+    over the M members."""
+    from goalprox_tutorial.proximity import ranking_loss_within
+
+    rng = np.random.default_rng(13)
+    wrong = []
+    for i in range(count):
+        members, batch = int(rng.integers(1, 6)), int(rng.integers(1, 30))
+        earlier = torch.as_tensor(rng.normal(0, 2, (members, batch)), dtype=torch.float32)
+        later = torch.as_tensor(rng.normal(0, 2, (members, batch)), dtype=torch.float32)
+        expected = ranking_loss_within(earlier, later)
+        ok, answer = _call("ranking_loss_within", learner, earlier, later)
+        if not ok:
+            return False
+        answer = torch.as_tensor(answer, dtype=torch.float32)
+        if answer.numel() != 1 or not torch.allclose(answer.reshape(()), expected, atol=1e-4):
+            wrong.append(
+                f"case {i} ({members} members): got {answer.reshape(-1)[:3].tolist()}, expected {expected.item():.4f}"
+            )
+    return _report("ranking_loss_within", wrong, count)
+
+
 # --- solutions --------------------------------------------------------------------------------
 
 
@@ -239,6 +266,11 @@ def _discriminator_loss(expert_logits: torch.Tensor, agent_logits: torch.Tensor)
     return torch.nn.functional.softplus(-expert_logits).mean() + torch.nn.functional.softplus(agent_logits).mean()
 
 
+def _ranking_loss_within(earlier: torch.Tensor, later: torch.Tensor) -> torch.Tensor:
+    # -log sigmoid(f(later) - f(earlier)) = softplus(f(earlier) - f(later)); mean over pairs, sum over members
+    return torch.nn.functional.softplus(earlier - later).mean(dim=1).sum()
+
+
 def _adversarial_reward(d: torch.Tensor) -> torch.Tensor:
     return torch.log(d) - torch.log1p(-d)  # the logit of D
 
@@ -250,6 +282,7 @@ SOLUTIONS: dict[str, Callable[..., Any]] = {
     "gae": _gae,
     "discriminator_loss": _discriminator_loss,
     "adversarial_reward": _adversarial_reward,
+    "ranking_loss_within": _ranking_loss_within,
 }
 CHECKS: dict[str, Callable[[Callable[..., Any]], bool]] = {
     "shortest_path_length": check_shortest_path_length,
@@ -258,6 +291,7 @@ CHECKS: dict[str, Callable[[Callable[..., Any]], bool]] = {
     "gae": check_gae,
     "discriminator_loss": check_discriminator_loss,
     "adversarial_reward": check_adversarial_reward,
+    "ranking_loss_within": check_ranking_loss_within,
 }
 
 

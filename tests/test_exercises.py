@@ -47,6 +47,14 @@ def _one_mean_over_both(expert_logits, agent_logits):
     return torch.nn.functional.binary_cross_entropy_with_logits(logits, labels)
 
 
+def _ranking_the_wrong_way(earlier, later):
+    return exercises.SOLUTIONS["ranking_loss_within"](later, earlier)
+
+
+def _ranking_averaged_over_members(earlier, later):
+    return torch.nn.functional.softplus(earlier - later).mean()
+
+
 WRONG = {
     "shortest_path_length": [_off_by_one_path, _manhattan],
     "one_hot_state": [_agent_cell_left_empty],
@@ -54,6 +62,7 @@ WRONG = {
     "gae": [_gae_bootstrapping_every_end, _gae_across_episodes],
     "discriminator_loss": [_labels_swapped, _one_mean_over_both],
     "adversarial_reward": [torch.log, lambda d: -torch.log1p(-d)],  # log D alone, -log(1 - D) alone
+    "ranking_loss_within": [_ranking_the_wrong_way, _ranking_averaged_over_members],
 }
 
 
