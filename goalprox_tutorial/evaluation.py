@@ -8,7 +8,7 @@ episodes (environment seeds ``EVAL_SEEDS``), with the stochastic and the determi
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import numpy as np
 import torch
@@ -66,6 +66,11 @@ def check_seeds_apart(seed: int, num_envs: int, eval_episodes: int) -> None:
         )
 
 
+# observe(env, obs, running): called after every evaluation step with the batched env, its new
+# observations (N, *state) and which copies are still in their evaluation episode (N,) bool
+Observer = Callable[[Any, np.ndarray, np.ndarray], None]
+
+
 @torch.no_grad()
 def goal_completion(
     model: Policy,
@@ -74,13 +79,15 @@ def goal_completion(
     episodes: int = DEFAULT_EVAL_EPISODES,
     deterministic: bool = False,
     seed: int = 0,
+    observe: Observer | None = None,
 ) -> float:
     """Fraction of the ``episodes`` evaluation episodes in which the policy reaches its goal.
 
     All episodes run at once in one batched environment with ``env_params`` (``TrainConfig.env_params``:
     coverage 1.0 whatever the demonstrations covered, or the run's noise factor).
-    ``seed`` seeds the action sampling of the stochastic policy.
-    Observation statistics are frozen: nothing here updates the model.
+    ``seed`` seeds the action sampling of the stochastic policy. ``observe`` (e.g. a
+    ``FetchPickProbe``) watches every step. Observation statistics are frozen: nothing here
+    updates the model.
     """
     env = make_env(task, num_envs=episodes, **env_params)
     obs, _ = env.reset(seed=eval_seeds(episodes).tolist())
@@ -94,6 +101,40 @@ def goal_completion(
             obs, _, terminated, truncated, info = env.step(actions.numpy())
             succeeded |= info["success"] & ~finished
             finished |= terminated | truncated
+            if observe is not None:  # copies whose episode ended this step already show their next one
+                observe(env, obs, ~finished)
     finally:
         torch.random.set_rng_state(generator_state)  # evaluation must not change training
     return float(succeeded.mean())
+
+
+class FetchPickProbe:
+    """What a FETCH PICK policy does on the way to the goal, per evaluation episode: whether the
+    gripper came within ``REACH`` of the block, whether it was there with both fingers open wider
+    than the block's half-width, and whether the block rose ``LIFTS`` above its resting height.
+    Pass ``observe=probe`` to ``goal_completion``; ``logs()`` gives the fractions of episodes."""
+
+    REACH = 0.02  # metres from the gripper to the block's centre
+    OPEN = 0.025  # metres per finger: the block is 0.05 wide
+    LIFTS = (0.05, 0.10)  # metres above the block's resting height (the goal is 0.15 above it)
+
+    def __init__(self, episodes: int, block_height: float) -> None:
+        self.block_height = block_height
+        self.reached = np.zeros(episodes, dtype=bool)
+        self.open_at_block = np.zeros(episodes, dtype=bool)
+        self.lifted = {lift: np.zeros(episodes, dtype=bool) for lift in self.LIFTS}
+
+    def __call__(self, env: Any, obs: np.ndarray, running: np.ndarray) -> None:
+        near = (np.linalg.norm(obs[:, 3:6], axis=1) < self.REACH) & running  # gripper - object
+        self.reached |= near
+        self.open_at_block |= near & (obs[:, 14:16].min(axis=1) > self.OPEN)  # right and left finger
+        rise = env.object_pos[:, 2] - self.block_height
+        for lift, lifted in self.lifted.items():
+            lifted |= (rise > lift) & running
+
+    def logs(self) -> dict[str, float]:
+        return {
+            "probe/reached_block": float(self.reached.mean()),
+            "probe/open_at_block": float(self.open_at_block.mean()),
+            **{f"probe/lifted_{round(lift * 100)}cm": float(lifted.mean()) for lift, lifted in self.lifted.items()},
+        }

@@ -23,8 +23,9 @@ import torch
 from goalprox_tutorial.artifacts import atomic_write, provenance
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations, load_demos
-from goalprox_tutorial.evaluation import Policy, check_seeds_apart, goal_completion
+from goalprox_tutorial.evaluation import FetchPickProbe, Policy, check_seeds_apart, goal_completion
 from goalprox_tutorial.rollouts import RewardSource
+from goalprox_tutorial.tasks.fetch import physics
 
 CHECKPOINT_FILE = "checkpoint.pt"
 FINAL_FILE = "final.json"
@@ -67,14 +68,19 @@ class Run:
         episodes; logs a row, rewrites ``metrics.csv``, returns True if ``on_evaluation`` asks to stop."""
         env_params = self.config.env_params(evaluation=True)
         episodes, seed = self.config.eval_episodes, self.config.seed
+        # FETCH PICK: what the stochastic policy does on the way (reach, open, lift), beside success
+        probe = (
+            FetchPickProbe(episodes, physics("fetch_pick").block_height) if self.config.task == "fetch_pick" else None
+        )
         with self.autocast:
-            stochastic = goal_completion(policy, self.config.task, env_params, episodes, False, seed)
+            stochastic = goal_completion(policy, self.config.task, env_params, episodes, False, seed, probe)
             greedy = goal_completion(policy, self.config.task, env_params, episodes, True, seed)
         row = {
             "env_steps": env_steps,
             "wall_time_s": round(time.perf_counter() - self.start_time, 2),
             "goal_completion": stochastic,
             "goal_completion_deterministic": greedy,
+            **(probe.logs() if probe is not None else {}),
             **logs,
         }
         self.metrics.append(row)

@@ -11,6 +11,7 @@ import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
 import pytest
+import torch
 from gymnasium.vector import AutoresetMode
 from helpers import DEMOS_ROOT, REPO_ROOT
 
@@ -226,3 +227,31 @@ def test_cli_trains_fetch(tmp_path, task, method):
     assert config["ppo"]["learning_rate"] == 1e-3  # the authors' code
     final = json.loads((out / "final.json").read_text())
     assert 0.0 <= final["goal_completion"] <= 1.0 and final["task"] == task
+    header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert ("probe/lifted_10cm" in header) == (task == "fetch_pick")  # the behaviour probe on PICK only
+
+
+class _Scripted:
+    """A policy of a scripted function of the states (N, 16) -> actions (N, A)."""
+
+    def __init__(self, actions) -> None:
+        self.actions = actions
+
+    def act(self, states, deterministic=False):
+        actions = torch.as_tensor(self.actions(states.numpy()), dtype=torch.float32)
+        return actions, torch.zeros(len(actions))
+
+
+def test_the_pick_probe_sees_the_expert_reach_open_and_lift_and_a_still_arm_do_nothing():
+    from goalprox_tutorial.evaluation import FetchPickProbe, goal_completion
+    from goalprox_tutorial.tasks.fetch import physics
+
+    params = {"noise": 1.0, "max_steps": 50}
+    probe = FetchPickProbe(20, physics("fetch_pick").block_height)
+    success = goal_completion(_Scripted(fetch_pick_expert_actions), "fetch_pick", params, 20, True, 0, probe)
+    logs = probe.logs()
+    assert success >= 0.9 and logs["probe/reached_block"] == 1.0 and logs["probe/open_at_block"] >= 0.9, logs
+    assert logs["probe/lifted_5cm"] >= success and logs["probe/lifted_10cm"] >= success, logs
+    still = FetchPickProbe(20, physics("fetch_pick").block_height)
+    assert goal_completion(_Scripted(lambda s: np.zeros((len(s), 4))), "fetch_pick", params, 20, True, 0, still) == 0
+    assert set(still.logs().values()) == {0.0}  # the block starts 10 cm from the gripper and stays on the table
