@@ -68,6 +68,9 @@ def test_sweep_runs_every_method_then_skips_what_it_finished(tmp_path, capsys):
         (["--methods", "goalprox,magic"], "unknown method"),
         (["--methods", "bc", "--seed", "3"], "sets ['--seed']"),
         (["--methods", "bc", "--coverages", "0.3"], "no demonstration set"),
+        (["--methods", "bc", "--processes", "0"], "--processes must be an integer >= 1, got 0"),
+        (["--methods", "bc", "--torch-threads", "-1"], "--torch-threads must be an integer >= 1, got -1"),
+        (["--methods", "bc", "--address", "10.0.0.1:6379"], "--address is the Ray cluster's; it needs --backend ray"),
     ],
 )
 def test_sweep_rejects_bad_input_before_running_anything(tmp_path, flags, message):
