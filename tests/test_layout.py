@@ -161,3 +161,21 @@ def test_importing_the_package_picks_a_headless_backend_only_without_a_display_o
     assert imported_mujoco_gl() == "osmesa"
     assert imported_mujoco_gl(MUJOCO_GL="egl") == "egl"  # one's own choice is kept
     assert imported_mujoco_gl(DISPLAY=":0") == "<unset>"  # with a display MuJoCo picks its own
+
+
+def test_the_demo_browser_leaves_a_static_figure_and_returns_its_sliders(navigation_demos_25, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from goalprox_tutorial import widgets
+
+    shown = []
+    monkeypatch.setattr(plt, "show", lambda: shown.append([ax.get_title() for ax in plt.gcf().axes]))
+    browser = widgets.demo_browser(navigation_demos_25)
+    length = int(navigation_demos_25.lengths[0])
+    assert shown[0][0] == f"demo 0, step 0/{length}" and shown[0][-1] == f"demo 0, step {length}/{length}"
+    assert [type(w).__name__ for w in browser.children[0].children] == ["IntSlider", "IntSlider"]
+    plt.close("all")
+    assert len(widgets.demo_browser(navigation_demos_25, static=False).children) == 2
