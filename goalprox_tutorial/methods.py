@@ -56,6 +56,4 @@ def train_without_ppo(
     """Run BC, BCO or SQIL (``config.method``) with the arguments of ``training.train``."""
     if config.method not in TRAINERS:
         raise ValueError(f"{config.method!r} is not a method with its own trainer; expected one of {list(TRAINERS)}")
-    if config.method == "sqil" and not get_task(config.task).discrete:
-        raise ValueError(f"sqil is implemented for discrete actions (NAVIGATION) only, not {config.task!r}")
     return TRAINERS[config.method](config, out_dir, progress, on_evaluation, command)

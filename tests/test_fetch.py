@@ -183,7 +183,7 @@ def test_cli_regenerates_the_committed_push_set_byte_for_byte(tmp_path):
 
 
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
-@pytest.mark.parametrize("task, method", [("fetch_push", "goalprox"), ("fetch_pick", "bco")])
+@pytest.mark.parametrize("task, method", [("fetch_push", "goalprox"), ("fetch_pick", "bco"), ("fetch_push", "sqil")])
 def test_cli_trains_fetch(tmp_path, task, method):
     out = tmp_path / method
     done = subprocess.run(

@@ -3,6 +3,7 @@ batch == singles, seeding, the expert, the committed demonstrations and the CLI.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import os
@@ -386,7 +387,8 @@ def test_cli_trains_maze2d(tmp_path, method):
     assert 0.0 <= final["goal_completion"] <= 1.0 and final["task"] == "maze2d"
 
 
-def test_sqil_refuses_maze2d_clearly(tmp_path):
+def test_cli_trains_sqil_on_maze2d_with_a_soft_actor_critic(tmp_path):
+    flags = ["--total-steps", "1024", "--num-envs", "8", "--num-steps", "16", "--eval-interval", "4"]
     done = subprocess.run(
         [
             sys.executable,
@@ -399,14 +401,29 @@ def test_sqil_refuses_maze2d_clearly(tmp_path):
             "sqil",
             "--coverage",
             "0.5",
+        ]
+        + flags
+        + [
+            "--eval-episodes",
+            "8",
+            "--sqil-batch-size",
+            "32",
+            "--torch-threads",
+            "1",
             "--out",
             str(tmp_path),
+            "--quiet",
         ],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=300,
     )
-    assert done.returncode != 0 and "discrete actions" in done.stderr and "Traceback" not in done.stderr
+    assert done.returncode == 0, done.stderr
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert [int(float(r["env_steps"])) for r in rows] == [0, 512, 1024]
+    assert 0 < float(rows[-1]["sqil/alpha"]) and float(rows[-1]["sqil/q_expert"]) > float(rows[-1]["sqil/q_agent"])
+    checkpoint = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert {"policy", "critic", "target_critic", "log_alpha"} <= set(checkpoint)
 
 
 def test_bco_inverse_model_learns_the_ball_dynamics_from_random_play():

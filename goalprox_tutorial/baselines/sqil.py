@@ -1,4 +1,5 @@
-"""Soft Q imitation learning, SQIL (Reddy, Dragan and Levine 2020), for discrete actions.
+"""Soft Q imitation learning, SQIL (Reddy, Dragan and Levine 2020), for discrete actions
+(NAVIGATION); continuous tasks go to ``sqil_continuous.py`` (a soft actor-critic on the same rewards).
 
 Introduced in ``notebooks/03b_baselines.ipynb``; ``python -m goalprox_tutorial train --method sqil`` runs it.
 SQIL is soft Q-learning on a replay of the expert's transitions, rewarded 1, and the agent's own, rewarded 0,
@@ -42,6 +43,7 @@ from torch.distributions import Categorical
 from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import ActionNetwork, expert_transitions
+from goalprox_tutorial.baselines.sqil_continuous import train_sqil_continuous
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.rollouts import RingBuffer, collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
@@ -136,9 +138,12 @@ def train_sqil(
     on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
     command: str = "goalprox_tutorial.baselines.sqil.train_sqil(...)",
 ) -> TrainResult:
-    """SQIL for ``config.total_steps`` environment steps; writes the files of ``training.train``."""
+    """SQIL for ``config.total_steps`` environment steps; writes the files of ``training.train``.
+    Continuous tasks train ``sqil_continuous.train_sqil_continuous``."""
     if config.sqil.batch_size < 2:
         raise ValueError(f"sqil.batch_size must be at least 2 (half expert, half agent), got {config.sqil.batch_size}")
+    if not get_task(config.task).discrete:
+        return train_sqil_continuous(config, out_dir, progress, on_evaluation, command)
     run = start_run(config, out_dir, command, on_evaluation)
     demos = load_training_demos(config)
     if demos.actions is None:
