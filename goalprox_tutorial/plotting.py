@@ -175,15 +175,21 @@ def plot_maze(
     return ax
 
 
-def plot_filmstrip(frames: np.ndarray, titles: list[str] | None = None, height: float = 2.0) -> Figure:
-    """Frames (F, H, W, 3) side by side in one row (e.g. from ``rendering.episode_frames``)."""
+def plot_filmstrip(
+    frames: np.ndarray, titles: list[str] | None = None, height: float = 2.0, suptitle: str | None = None
+) -> Figure:
+    """Frames (F, H, W, 3) side by side in one row (e.g. from ``rendering.episode_frames``), each
+    with its ``titles`` entry; ``suptitle`` goes above the row, clear of the frames' titles."""
     width = height * frames.shape[2] / frames.shape[1]
-    figure, axes = plt.subplots(1, len(frames), figsize=(width * len(frames), height), squeeze=False)
+    extra = 0.35 if suptitle else 0.0  # inches above the frames' titles
+    figure, axes = plt.subplots(1, len(frames), figsize=(width * len(frames), height + extra), squeeze=False)
     for i, (ax, frame) in enumerate(zip(axes[0], frames)):
         ax.imshow(frame)
         ax.set_axis_off()
         if titles is not None:
             ax.set_title(titles[i], fontsize=9)
+    if suptitle:
+        figure.suptitle(suptitle, fontsize=10)
     figure.tight_layout()
     return figure
 

@@ -7,6 +7,7 @@ import pathlib
 import subprocess
 import sys
 
+import numpy as np
 import torch
 
 from goalprox_tutorial.rollouts import RewardSource, Rollout
@@ -179,3 +180,20 @@ def test_the_demo_browser_leaves_a_static_figure_and_returns_its_sliders(navigat
     assert [type(w).__name__ for w in browser.children[0].children] == ["IntSlider", "IntSlider"]
     plt.close("all")
     assert len(widgets.demo_browser(navigation_demos_25, static=False).children) == 2
+
+
+def test_a_filmstrip_title_sits_above_the_frame_titles():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from goalprox_tutorial import plotting
+
+    figure = plotting.plot_filmstrip(np.zeros((3, 10, 20, 3)), ["t = 0", "t = 5", "t = 9"], suptitle="an episode")
+    figure.canvas.draw()
+    renderer = figure.canvas.get_renderer()
+    title_bottom = figure._suptitle.get_window_extent(renderer).y0
+    assert figure._suptitle.get_text() == "an episode"
+    assert all(ax.title.get_window_extent(renderer).y1 <= title_bottom for ax in figure.axes)
+    plt.close(figure)
