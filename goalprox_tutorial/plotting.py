@@ -109,11 +109,14 @@ def plot_curves(
     ax: Axes | None = None,
     title: str | None = None,
     colors: dict[str, str] | None = None,
+    ylabel: str | None = None,
 ) -> Axes:
     """``key`` against environment steps; ``runs`` maps a label to a list of runs' metric rows
     (each run a list of dicts). Several runs under one label are drawn as mean +- std. A label
     whose runs have a single evaluation (BC: no environment interaction) is drawn as a flat
-    dashed line with its band across the panel. ``colors`` maps labels to colours."""
+    dashed line with its band across the panel. ``colors`` maps labels to colours. The y-axis is
+    labelled ``ylabel``, else by ``key`` unless an earlier call on ``ax`` labelled it (several
+    measures on one panel keep the first one's label)."""
     ax = ax if ax is not None else plt.subplots(figsize=(6, 4))[1]
     for label, label_runs in runs.items():
         if not any(key in row for run in label_runs for row in run):
@@ -133,7 +136,8 @@ def plot_curves(
         if len(label_runs) > 1:
             ax.fill_between(steps[:length], mean - std, mean + std, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("environment steps")
-    ax.set_ylabel(key.replace("_", " "))
+    if ylabel is not None or not ax.get_ylabel():
+        ax.set_ylabel(ylabel or key.replace("_", " "))
     ax.legend()
     ax.grid(alpha=0.3)
     if title:

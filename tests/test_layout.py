@@ -197,3 +197,22 @@ def test_a_filmstrip_title_sits_above_the_frame_titles():
     assert figure._suptitle.get_text() == "an episode"
     assert all(ax.title.get_window_extent(renderer).y1 <= title_bottom for ax in figure.axes)
     plt.close(figure)
+
+
+def test_several_measures_on_one_panel_keep_the_first_label():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from goalprox_tutorial import plotting
+
+    run = [
+        {"env_steps": 0, "goal_completion": 0.1, "train_goal_completion": 0.2},
+        {"env_steps": 10, "goal_completion": 0.3},
+    ]
+    ax = plotting.plot_curves({"a": [run]})
+    plotting.plot_curves({"b": [run]}, key="train_goal_completion", ax=ax)
+    assert ax.get_ylabel() == "goal completion" and len(ax.get_legend().get_texts()) == 2
+    assert plotting.plot_curves({"a": [run]}, ylabel="success").get_ylabel() == "success"
+    plt.close("all")
