@@ -11,7 +11,7 @@ reference implementation they check against:
 - ``proximity``   labels, the ensemble, Eqs. 1/2/5/6 and the goal-proximity reward    (notebooks 02, 03)
 - ``ppo``, ``rollouts``, ``training``  PPO, rollouts, Algorithm 1 (``training.train``) (notebook 03)
 - ``config``      every setting (``TrainConfig``, Tables 2-3, presets)
-- ``baselines``   GAIfO-s, GAIfO, GAIL, BC, BCO, SQIL                                 (notebook 03b)
+- ``baselines``   GAIfO-s, GAIfO, GAIL, BC, BCO, SQIL, GoalGAIL                       (notebook 03b)
 - ``runs``, ``experiments``, ``sweeps``  run files, the results layout, sweeps
 - ``plotting``, ``widgets``  figures and an interactive demonstration browser
 - ``exercises``, ``modes``  the notebooks' exercise checks and solutions, their fast/load/full modes

@@ -3,7 +3,7 @@
 ``TrainConfig`` holds the run (task, method, budget, rollouts, evaluation, compute) and one
 section per component, each handed only its own: ``policy`` (the actor-critic, F.2), ``ppo``
 (Table 2), ``proximity`` (the goal proximity function and its reward, Table 3),
-``discriminator`` (GAIfO-s, GAIfO, GAIL), ``bc``, ``bco`` and ``sqil``.
+``discriminator`` (GAIfO-s, GAIfO, GAIL), ``bc``, ``bco``, ``sqil`` and ``goalgail``.
 
 ``TrainConfig.for_task(task, fast=...)`` is the one constructor: the task's Tables 2-3 settings
 (``TASK_DEFAULTS`` over the NAVIGATION defaults), a ``preset`` of ``PRESETS``, then overrides.
@@ -30,7 +30,7 @@ from goalprox_tutorial.tasks import TASKS, get_task
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 DISCRIMINATOR_METHODS = ("gaifo-s", "gaifo", "gail")  # reward sources in baselines/discriminators.py
 PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, "bfs-oracle")
-METHODS = (*PPO_METHODS, "bc", "bco", "sqil")  # the last three have their own trainers in baselines/
+METHODS = (*PPO_METHODS, "bc", "bco", "sqil", "goalgail")  # the last four have their own trainers in baselines/
 AGENT_DATA = ("acted", "episodes")
 PROXIMITY_HEADS = ("paper", "code")
 LABEL_KINDS = ("exp", "linear")
@@ -126,6 +126,28 @@ class SQILConfig:
     gamma: float = 0.99  # discount, as PPO's
 
 
+@dataclass(frozen=True)
+class GoalGAILConfig:
+    """GoalGAIL (Ding et al. 2019): DDPG + HER + a discriminator reward, as the authors' code ran it."""
+
+    actor_lr: float = 1e-4  # Adam's learning rate of the deterministic actor
+    critic_lr: float = 1e-3  # Adam's learning rate of the critic
+    tau: float = 0.001  # soft target updates, per step
+    gamma: float = 0.99  # discount
+    batch_size: int = 64  # transitions per actor-critic step
+    buffer_size: int = 1_000_000  # replay of finished episodes' transitions
+    random_steps: int = 10_000  # environment steps of uniform random actions first
+    random_probability: float = 0.3  # then per step: a uniform random action with this probability ...
+    action_noise: float = 0.2  # ... else the actor's action plus Gaussian noise of this std
+    relabel_probability: float = 0.8  # HER: a sampled transition gets a future goal of its episode
+    discriminator_lr: float = 1e-4  # Adam's learning rate of D(s, s')
+    discriminator_batch: int = 128  # expert and as many agent transitions per discriminator step
+    recent_episodes: int = 6  # the discriminator's agent data: the last finished agent episodes
+    reward_weight: float = 0.1  # r = reached(s') + reward_weight * log D(s, s')
+    policy_updates_per_step: float = 0.5  # actor-critic steps per environment step (F.3: every 2)
+    discriminator_updates_per_step: float = 0.1  # discriminator steps per environment step (F.3: every 10)
+
+
 SECTIONS: dict[str, type] = {
     "policy": PolicyConfig,
     "ppo": PPOConfig,
@@ -134,6 +156,7 @@ SECTIONS: dict[str, type] = {
     "bc": BCConfig,
     "bco": BCOConfig,
     "sqil": SQILConfig,
+    "goalgail": GoalGAILConfig,
 }
 
 
@@ -183,6 +206,7 @@ class TrainConfig:
     bc: BCConfig = field(default_factory=BCConfig)
     bco: BCOConfig = field(default_factory=BCOConfig)
     sqil: SQILConfig = field(default_factory=SQILConfig)
+    goalgail: GoalGAILConfig = field(default_factory=GoalGAILConfig)
 
     @classmethod
     def for_task(cls, task: str = "navigation", fast: bool = False, preset: str = "", **overrides: Any) -> TrainConfig:
@@ -334,7 +358,13 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "bco.inverse_encoder": ENCODERS,
 }
 # integer fields are >= 1 except these (0 means "none" or "a default"); the seed is [0, SEED_LIMIT)
-INTEGER_LOWER = {"proximity.pretrain_epochs": 0, "lr_schedule_steps": 0, "eval_max_steps": 0, "torch_threads": 0}
+INTEGER_LOWER = {
+    "proximity.pretrain_epochs": 0,
+    "lr_schedule_steps": 0,
+    "eval_max_steps": 0,
+    "torch_threads": 0,
+    "goalgail.random_steps": 0,
+}
 # every float field: (low, high or None, which ends are open) -- "(]" is low < value <= high
 REAL_RANGES: dict[str, tuple[float, float | None, str]] = {
     "coverage": (0, 1, "(]"),
@@ -358,6 +388,17 @@ REAL_RANGES: dict[str, tuple[float, float | None, str]] = {
     "sqil.temperature": (0, None, "()"),
     "sqil.target_tau": (0, 1, "(]"),
     "sqil.gamma": (0, 1, "(]"),
+    "goalgail.actor_lr": (0, None, "()"),
+    "goalgail.critic_lr": (0, None, "()"),
+    "goalgail.tau": (0, 1, "(]"),
+    "goalgail.gamma": (0, 1, "(]"),
+    "goalgail.random_probability": (0, 1, "[]"),
+    "goalgail.action_noise": (0, None, "[)"),
+    "goalgail.relabel_probability": (0, 1, "[]"),
+    "goalgail.discriminator_lr": (0, None, "()"),
+    "goalgail.reward_weight": (0, None, "[)"),
+    "goalgail.policy_updates_per_step": (0, None, "()"),
+    "goalgail.discriminator_updates_per_step": (0, None, "()"),
 }
 
 

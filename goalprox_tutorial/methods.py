@@ -3,7 +3,7 @@
 - the PPO methods (``config.PPO_METHODS``) differ only in their reward source for Algorithm 1:
   ``make_reward_source`` gives goal proximity (``proximity.py``), a discriminator
   (``baselines/discriminators.py``) or the bfs-oracle control (``baselines/oracle.py``);
-- BC, BCO and SQIL have trainers of their own (``TRAINERS``, in ``baselines/``), which
+- BC, BCO, SQIL and GoalGAIL have trainers of their own (``TRAINERS``, in ``baselines/``), which
   ``training.train`` hands them to through ``train_without_ppo``.
 """
 
@@ -17,6 +17,7 @@ import torch
 from goalprox_tutorial.baselines.bc import train_bc
 from goalprox_tutorial.baselines.bco import train_bco
 from goalprox_tutorial.baselines.discriminators import DiscriminatorReward
+from goalprox_tutorial.baselines.goalgail import train_goalgail
 from goalprox_tutorial.baselines.oracle import BFSOracleReward
 from goalprox_tutorial.baselines.sqil import train_sqil
 from goalprox_tutorial.config import DISCRIMINATOR_METHODS, PPO_METHODS, TrainConfig
@@ -26,7 +27,7 @@ from goalprox_tutorial.rollouts import RewardSource
 from goalprox_tutorial.runs import TrainResult
 from goalprox_tutorial.tasks import get_task
 
-TRAINERS = {"bc": train_bc, "bco": train_bco, "sqil": train_sqil}
+TRAINERS = {"bc": train_bc, "bco": train_bco, "sqil": train_sqil, "goalgail": train_goalgail}
 
 
 def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: torch.Generator) -> RewardSource:

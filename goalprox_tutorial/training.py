@@ -181,7 +181,7 @@ def train(
     BC, BCO and SQIL do not use PPO: they go to their own trainers, which write the same files.
     """
     config.validate()
-    if config.method not in PPO_METHODS:  # BC, BCO, SQIL
+    if config.method not in PPO_METHODS:  # BC, BCO, SQIL, GoalGAIL
         if reward_source is not None:
             raise ValueError(f"{config.method} has no reward source to replace; use a PPO method")
         return train_without_ppo(config, out_dir, progress, on_evaluation, command)

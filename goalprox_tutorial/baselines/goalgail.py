@@ -1,0 +1,343 @@
+"""GoalGAIL (Ding et al. 2019, "Goal-conditioned Imitation Learning") as the paper ran it: DDPG with
+hindsight relabelling (HER) on the sparse task reward, plus a discriminator reward.
+
+``python -m goalprox_tutorial train --task maze2d --method goalgail`` runs it (MAZE2D, FETCH; the
+paper has no GoalGAIL on NAVIGATION). Unlike every other method here it is given the task's
+success signal: the critic learns from r = reached(s') + w log D(s, s'), where reached is the
+task's own success test on the (possibly relabelled) goal. Settings are the authors' code's
+(``goal_prox/method/goal_gail_*.py`` and rl-toolkit's DDPG, as its README runs them), with its
+bugs fixed:
+
+- DDPG: deterministic actor MLP 256-256 (tanh, tanh output), critic Q(s, a) MLP 256-256 (tanh),
+  hidden layers orthogonal (gain sqrt 2); Adam (eps 1e-5) at 1e-4 (actor) and 1e-3 (critic),
+  gradient norms clipped to 0.5, soft target updates tau = 1e-3 after every step, gamma 0.99,
+  batch 64, a replay of 1M transitions (``goalgail.*``).
+- Exploration: uniform random actions for the first 10k environment steps; then, per step, a
+  uniform random action with probability 0.3, else mu(s) + N(0, 0.2^2), clipped to [-1, 1].
+- Updates: one critic and actor step per 2 environment steps, one discriminator step per 10
+  (the paper's appendix F.3). The authors' code ran its policy updates twice (the DDPG loop of
+  its parent class as well), 1 per environment step once 1,000 trajectories were stored; not here.
+- HER: a sampled transition's goal is replaced, with probability 0.8, by the goal achieved at a
+  future step of its episode (uniform over the steps from it to the episode's end); s and s' get
+  the same goal. The authors' FETCH relabelling replaced the goal with itself (their state held
+  the absolute goal); here FETCH's goal - object entries are relabelled for real.
+- Discriminator D(s, s') (the goal enters through the states): MLP 64-64 (tanh), Adam 1e-4,
+  binary cross-entropy, expert 1 / agent 0, each side's mean summed; per step 128 expert
+  transitions, always relabelled with a future goal of their demonstration, and 128 agent
+  transitions from the last 6 finished agent episodes, relabelled as the replay's.
+- Reward: reached(s') + 0.1 log(sigmoid(D(s, s')) + 1e-20), computed with the current D on every
+  sampled transition; no annealing, clipping or normalisation (as the authors').
+- Bootstrapping: a step that reached the task's own goal and ended the episode does not bootstrap;
+  time limits do (from the true final s'), as PPO does here (the authors' code did not).
+- The batched env of the other methods (``num_envs`` copies) replaces the authors' one worker: the
+  update ratios above are per environment step, so the number of copies changes only the order
+  of the steps. Evaluation is the other methods' (both measures are the deterministic actor's).
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from tqdm.auto import tqdm
+
+from goalprox_tutorial.baselines.common import expert_transitions
+from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.rollouts import collect_rollout
+from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
+from goalprox_tutorial.tasks import get_task, make_env
+from goalprox_tutorial.tasks.fetch import SUCCESS_DISTANCE as FETCH_SUCCESS
+from goalprox_tutorial.tasks.maze2d import SUCCESS_DISTANCE as MAZE_SUCCESS
+
+# --- goals: read, replaced and tested on the task's states --------------------------------------
+
+
+def relabel(task: str, states: torch.Tensor, futures: torch.Tensor) -> torch.Tensor:
+    """``states`` (B, d) with their goal replaced by the goal achieved in ``futures`` (B, d), a later
+    state of the same episode. MAZE2D: the goal (4:6) becomes the future ball position (0:2).
+    FETCH: goal - object (0:3) becomes future object - object, which is
+    (goal - object) - (goal - future object) since the goal is fixed within an episode."""
+    states = states.clone()
+    if task == "maze2d":
+        states[:, 4:6] = futures[:, 0:2]
+    else:
+        states[:, 0:3] = states[:, 0:3] - futures[:, 0:3]
+    return states
+
+
+def reached(task: str, states: torch.Tensor) -> torch.Tensor:
+    """The task's success test on states (B, d) against the goal they hold: (B,) float 0/1."""
+    if task == "maze2d":
+        return (torch.linalg.norm(states[:, 0:2] - states[:, 4:6], dim=1) <= MAZE_SUCCESS).float()
+    return (torch.linalg.norm(states[:, 0:3], dim=1) < FETCH_SUCCESS).float()
+
+
+# --- replay of whole episodes ------------------------------------------------------------------
+
+
+class EpisodeReplay:
+    """The last ``capacity`` transitions of finished episodes, added an episode at a time, each
+    knowing where its episode ends, so that a future step of the same episode can be drawn."""
+
+    def __init__(self, capacity: int, state_dim: int, action_dim: int) -> None:
+        self.capacity, self.count = capacity, 0  # count: transitions ever added
+        self.states = torch.zeros(capacity, state_dim)
+        self.next_states = torch.zeros(capacity, state_dim)
+        self.actions = torch.zeros(capacity, action_dim)
+        self.terminated = torch.zeros(capacity, dtype=torch.bool)
+        self.end = torch.zeros(capacity, dtype=torch.long)  # absolute index of the episode's last step
+        self.episode_starts: list[int] = []  # absolute index of each added episode's first step
+
+    def __len__(self) -> int:
+        return min(self.count, self.capacity)
+
+    def add_episode(self, states, actions, next_states, terminated) -> None:
+        """One finished episode, time-ordered: states, next_states (T, d), actions (T, a), terminated (T,)."""
+        length = len(states)
+        if length > self.capacity:
+            raise ValueError(f"an episode of {length} steps does not fit a replay of {self.capacity}")
+        index = torch.arange(self.count, self.count + length)
+        slots = index % self.capacity
+        self.states[slots], self.next_states[slots] = states.float(), next_states.float()
+        self.actions[slots], self.terminated[slots] = actions.float(), terminated
+        self.end[slots] = self.count + length - 1
+        self.episode_starts.append(self.count)
+        self.count += length
+
+    def recent(self, episodes: int) -> torch.Tensor:
+        """Absolute indices of the transitions of the last ``episodes`` finished episodes."""
+        start = self.episode_starts[-episodes] if len(self.episode_starts) >= episodes else self.episode_starts[0]
+        return torch.arange(max(start, self.count - len(self)), self.count)
+
+    def sample(
+        self, index: torch.Tensor, task: str, relabel_probability: float, generator: torch.Generator
+    ) -> dict[str, torch.Tensor]:
+        """The transitions at absolute ``index`` (B,), each relabelled with probability
+        ``relabel_probability`` by the goal achieved at a uniformly drawn step from it to its
+        episode's end (that step's next state)."""
+        slots = index % self.capacity
+        end = self.end[slots]
+        offsets = (torch.rand(len(index), generator=generator) * (end - index + 1)).long()
+        futures = self.next_states[(index + offsets) % self.capacity]
+        relabelled = torch.rand(len(index), generator=generator) < relabel_probability
+        states, next_states = self.states[slots], self.next_states[slots]
+        new_states, new_next = relabel(task, states, futures), relabel(task, next_states, futures)
+        choose = relabelled[:, None]
+        return {
+            "states": torch.where(choose, new_states, states),
+            "next_states": torch.where(choose, new_next, next_states),
+            "actions": self.actions[slots],
+            "terminated": self.terminated[slots],
+        }
+
+
+# --- networks -----------------------------------------------------------------------------------
+
+
+def _tanh_mlp(inputs: int, hidden: int, outputs: int, orthogonal: bool) -> nn.Sequential:
+    layers = [nn.Linear(inputs, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, outputs)]
+    if orthogonal:
+        for layer in layers[:3:2]:  # the hidden layers
+            nn.init.orthogonal_(layer.weight, gain=np.sqrt(2))
+            nn.init.zeros_(layer.bias)
+    return nn.Sequential(*layers)
+
+
+class DeterministicActor(nn.Module):
+    """mu(s) in [-1, 1]^a for states (B, d); ``act`` plays it (the evaluation interface)."""
+
+    def __init__(self, state_dim: int, action_dim: int) -> None:
+        super().__init__()
+        self.net = _tanh_mlp(state_dim, 256, action_dim, orthogonal=True)
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.net(states.float()))
+
+    @torch.no_grad()
+    def act(self, states: torch.Tensor, deterministic: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+        actions = self(states)
+        return actions, torch.zeros(len(actions))
+
+
+@dataclass
+class Explorer:
+    """The behaviour policy: uniform random for the first ``random_steps`` environment steps, then
+    per copy uniform with probability ``random_probability``, else mu(s) + N(0, noise^2), clipped."""
+
+    actor: DeterministicActor
+    random_steps: int
+    random_probability: float
+    noise: float
+    steps: int = 0
+
+    @torch.no_grad()
+    def act(self, states: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        actions = self.actor(states)
+        uniform = torch.rand_like(actions) * 2 - 1
+        if self.steps < self.random_steps:
+            actions = uniform
+        else:
+            noisy = (actions + self.noise * torch.randn_like(actions)).clamp(-1, 1)
+            random = torch.rand(len(actions)) < self.random_probability
+            actions = torch.where(random[:, None], uniform, noisy)
+        self.steps += len(states)
+        return actions, torch.zeros(len(actions))
+
+
+# --- training -----------------------------------------------------------------------------------
+
+
+def train_goalgail(
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
+    command: str = "goalprox_tutorial.baselines.goalgail.train_goalgail(...)",
+) -> TrainResult:
+    """GoalGAIL for ``config.total_steps`` environment steps; writes the files of ``training.train``."""
+    if config.task not in ("maze2d", "fetch_push", "fetch_pick"):
+        raise ValueError(
+            f"goalgail needs a goal-conditioned task (maze2d, fetch_push, fetch_pick), not {config.task!r}"
+        )
+    g = config.goalgail
+    run = start_run(config, out_dir, command, on_evaluation)
+    expert = expert_transitions(load_training_demos(config).without_actions())  # D reads (s, s') only
+    expert_end = torch.as_tensor(np.cumsum(np.bincount(expert.trajectory.numpy())) - 1)[expert.trajectory]
+    spec = get_task(config.task)
+    state_dim, action_dim = spec.state_shape[0], int(np.prod(spec.action_space.shape))
+    env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
+    obs, _ = env.reset(seed=config.seed * 10_000)
+
+    actor = DeterministicActor(state_dim, action_dim)
+    critic = _tanh_mlp(state_dim + action_dim, 256, 1, orthogonal=True)
+    target_actor, target_critic = (
+        copy.deepcopy(actor).requires_grad_(False),
+        copy.deepcopy(critic).requires_grad_(False),
+    )
+    discriminator = _tanh_mlp(2 * state_dim, 64, 1, orthogonal=False)
+    actor_optimizer = torch.optim.Adam(actor.parameters(), lr=g.actor_lr, eps=1e-5)
+    critic_optimizer = torch.optim.Adam(critic.parameters(), lr=g.critic_lr, eps=1e-5)
+    disc_optimizer = torch.optim.Adam(discriminator.parameters(), lr=g.discriminator_lr)
+    explorer = Explorer(actor, g.random_steps, g.random_probability, g.action_noise)
+    replay = EpisodeReplay(g.buffer_size, state_dim, action_dim)
+    staged = EpisodeReplay(config.num_envs * config.max_steps, state_dim, action_dim)  # episodes in progress
+    lengths = torch.zeros(config.num_envs, dtype=torch.long)  # steps staged per copy
+    copies = torch.arange(config.num_envs)
+
+    def disc_reward(states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            return torch.log(torch.sigmoid(discriminator(torch.cat([states, next_states], 1))[:, 0]) + 1e-20)
+
+    def policy_step() -> dict[str, float]:
+        batch = replay.sample(
+            torch.randint(replay.count - len(replay), replay.count, (g.batch_size,), generator=run.generator),
+            config.task,
+            g.relabel_probability,
+            run.generator,
+        )
+        rewards = reached(config.task, batch["next_states"]) + g.reward_weight * disc_reward(
+            batch["states"], batch["next_states"]
+        )
+        with torch.no_grad():
+            next_q = target_critic(torch.cat([batch["next_states"], target_actor(batch["next_states"])], 1))[:, 0]
+            targets = rewards + g.gamma * (~batch["terminated"]).float() * next_q
+        q = critic(torch.cat([batch["states"], batch["actions"]], 1))[:, 0]
+        critic_loss = F.mse_loss(q, targets)
+        critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        nn.utils.clip_grad_norm_(critic.parameters(), 0.5)
+        critic_optimizer.step()
+        actor_loss = -critic(torch.cat([batch["states"], actor(batch["states"])], 1)).mean()
+        actor_optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward()  # the critic's gradients from here are cleared at its next step
+        nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
+        actor_optimizer.step()
+        with torch.no_grad():
+            for target, source in ((target_actor, actor), (target_critic, critic)):
+                for t, s in zip(target.parameters(), source.parameters()):
+                    t.lerp_(s, g.tau)
+        return {"losses/critic": critic_loss.item(), "losses/actor": actor_loss.item(), "goalgail/q": q.mean().item()}
+
+    def discriminator_step() -> dict[str, float]:
+        e = torch.randint(len(expert.states), (g.discriminator_batch,), generator=run.generator)
+        offsets = (torch.rand(len(e), generator=run.generator) * (expert_end[e] - e + 1)).long()
+        futures = expert.next_states[e + offsets].float()
+        expert_in = torch.cat(
+            [
+                relabel(config.task, expert.states[e].float(), futures),
+                relabel(config.task, expert.next_states[e].float(), futures),
+            ],
+            1,
+        )
+        recent = replay.recent(g.recent_episodes)
+        a = recent[torch.randint(len(recent), (g.discriminator_batch,), generator=run.generator)]
+        agent = replay.sample(a, config.task, g.relabel_probability, run.generator)
+        agent_in = torch.cat([agent["states"], agent["next_states"]], 1)
+        logits = discriminator(torch.cat([expert_in, agent_in]))[:, 0]
+        loss = F.softplus(-logits[: len(e)]).mean() + F.softplus(logits[len(e) :]).mean()
+        disc_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        disc_optimizer.step()
+        return {
+            "discriminator/loss": loss.item(),
+            "discriminator/expert_accuracy": (logits[: len(e)] > 0).float().mean().item(),
+            "discriminator/agent_accuracy": (logits[len(e) :] < 0).float().mean().item(),
+        }
+
+    eval_every = config.eval_interval * config.num_envs * config.num_steps  # as the PPO methods
+    batched_steps = config.total_steps // config.num_envs
+    run.evaluate(actor, 0, {})
+    window: dict[str, list[float]] = {}
+    credit = {"policy": 0.0, "discriminator": 0.0}
+    successes = episodes = 0
+    bar = tqdm(
+        total=batched_steps * config.num_envs,
+        desc=f"goalgail {config.task}",
+        unit="step",
+        unit_scale=True,
+        disable=not progress,
+    )
+    for step in range(1, batched_steps + 1):
+        with run.autocast:
+            rollout, obs = collect_rollout(env, explorer, obs, 1)  # one step of every environment
+            slots = copies * config.max_steps + lengths  # copy n's steps live in [n * max_steps, (n + 1) * max_steps)
+            staged.states[slots], staged.next_states[slots] = (
+                rollout.states[0].float(),
+                rollout.next_states()[0].float(),
+            )
+            staged.actions[slots], staged.terminated[slots] = rollout.actions[0].float(), rollout.terminated[0]
+            lengths += 1
+            for n in torch.nonzero(rollout.dones[0]).flatten().tolist():  # the episodes that ended: into the replay
+                episode = slice(n * config.max_steps, n * config.max_steps + int(lengths[n]))
+                replay.add_episode(
+                    staged.states[episode],
+                    staged.actions[episode],
+                    staged.next_states[episode],
+                    staged.terminated[episode],
+                )
+            lengths[rollout.dones[0]] = 0
+            successes, episodes = successes + int(rollout.terminated.sum()), episodes + int(rollout.dones.sum())
+            if len(replay):
+                credit["policy"] += config.num_envs * g.policy_updates_per_step
+                credit["discriminator"] += config.num_envs * g.discriminator_updates_per_step
+                for name, update in (("policy", policy_step), ("discriminator", discriminator_step)):
+                    while credit[name] >= 1:
+                        credit[name] -= 1
+                        for key, value in update().items():
+                            window.setdefault(key, []).append(value)
+        bar.update(config.num_envs)
+        env_steps = step * config.num_envs
+        if env_steps // eval_every > (env_steps - config.num_envs) // eval_every or step == batched_steps:
+            logs = {name: float(np.mean(values)) for name, values in window.items() if values}
+            logs |= {"train/success_rate": successes / max(episodes, 1), "train/episodes": episodes}
+            if run.evaluate(actor, env_steps, logs):
+                break
+            window, successes, episodes = {}, 0, 0
+    bar.close()
+    return run.finish(actor, {"critic": critic.state_dict(), "discriminator": discriminator.state_dict()})
