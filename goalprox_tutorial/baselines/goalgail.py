@@ -221,9 +221,11 @@ def train_goalgail(
         copy.deepcopy(critic).requires_grad_(False),
     )
     discriminator = _tanh_mlp(2 * state_dim, 64, 1, orthogonal=False)
-    actor_optimizer = torch.optim.Adam(actor.parameters(), lr=g.actor_lr, eps=1e-5)
-    critic_optimizer = torch.optim.Adam(critic.parameters(), lr=g.critic_lr, eps=1e-5)
-    disc_optimizer = torch.optim.Adam(discriminator.parameters(), lr=g.discriminator_lr)
+    actor_optimizer = torch.optim.Adam(actor.parameters(), lr=g.actor_lr, eps=1e-5, fused=True)
+    critic_optimizer = torch.optim.Adam(critic.parameters(), lr=g.critic_lr, eps=1e-5, fused=True)
+    disc_optimizer = torch.optim.Adam(discriminator.parameters(), lr=g.discriminator_lr, fused=True)
+    target_parameters = [*target_actor.parameters(), *target_critic.parameters()]
+    source_parameters = [*actor.parameters(), *critic.parameters()]
     explorer = Explorer(actor, g.random_steps, g.random_probability, g.action_noise)
     replay = EpisodeReplay(g.buffer_size, state_dim, action_dim)
     staged = EpisodeReplay(config.num_envs * config.max_steps, state_dim, action_dim)  # episodes in progress
@@ -258,10 +260,8 @@ def train_goalgail(
         actor_loss.backward()  # the critic's gradients from here are cleared at its next step
         nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
         actor_optimizer.step()
-        with torch.no_grad():
-            for target, source in ((target_actor, actor), (target_critic, critic)):
-                for t, s in zip(target.parameters(), source.parameters()):
-                    t.lerp_(s, g.tau)
+        with torch.no_grad():  # soft target updates, all parameters at once
+            torch._foreach_lerp_(target_parameters, source_parameters, g.tau)
         return {"losses/critic": critic_loss.item(), "losses/actor": actor_loss.item(), "goalgail/q": q.mean().item()}
 
     def discriminator_step() -> dict[str, float]:
