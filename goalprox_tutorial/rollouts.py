@@ -71,6 +71,20 @@ class Rollout:
             following[self.final_index[:, 0], self.final_index[:, 1]] = value(self.final_states)
         return following
 
+    def ppo_batch(self, advantages: torch.Tensor, returns: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The flat batch ``ppo.ppo_update`` trains on: the rollout's states, actions, log-probabilities
+        and values with ``advantages`` and ``returns`` (T, N) (``ppo.compute_gae``), all flattened."""
+        if self.values is None:
+            raise ValueError("the rollout was collected without values (collect_rollout(..., with_values=True))")
+        return {
+            "states": self.states.flatten(0, 1),
+            "actions": self.actions.flatten(0, 1),
+            "log_probs": self.log_probs.flatten(0, 1),
+            "advantages": advantages.flatten(),
+            "returns": returns.flatten(),
+            "values": self.values.flatten(),
+        }
+
     def all_states(self) -> torch.Tensor:
         """Every state the rollout touched, (T*N + N + D, *state): what ``evaluate_states`` scores."""
         return torch.cat([self.states.flatten(0, 1), self.last_states, self.final_states])

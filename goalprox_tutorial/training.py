@@ -133,15 +133,9 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
         config.ppo.gamma,
         config.ppo.gae_lambda,
     )
-    batch = {
-        "states": rollout.states.flatten(0, 1),
-        "actions": rollout.actions.flatten(0, 1),
-        "log_probs": rollout.log_probs.flatten(0, 1),
-        "advantages": advantages.flatten(),
-        "returns": returns.flatten(),
-        "values": values.flatten(),
-    }
-    ppo_logs = ppo_update(model, learner.optimizer, batch, config.ppo, learner.generator)
+    ppo_logs = ppo_update(
+        model, learner.optimizer, rollout.ppo_batch(advantages, returns), config.ppo, learner.generator
+    )
     if config.policy.normalize_obs:  # after the update: its log-probabilities and values used the old statistics
         model.obs_rms.update(rollout.states.flatten(0, 1).float())
     if not config.reward_update_first:

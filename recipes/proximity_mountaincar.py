@@ -72,15 +72,7 @@ def train_with_proximity(
             rewards, rollout.values, rollout.next_values(model.value), rollout.terminated, rollout.dones,
             config.gamma, config.gae_lambda,
         )  # fmt: skip
-        batch = {
-            "states": rollout.states.flatten(0, 1),
-            "actions": rollout.actions.flatten(0, 1),
-            "log_probs": rollout.log_probs.flatten(0, 1),
-            "advantages": advantages.flatten(),
-            "returns": returns.flatten(),
-            "values": rollout.values.flatten(),
-        }
-        ppo_update(model, optimizer, batch, config, generator)
+        ppo_update(model, optimizer, rollout.ppo_batch(advantages, returns), config, generator)
         reward.update(rollout)  # Eq. 2: expert states to their labels, the agent's to 0
         episodes = int(rollout.dones.sum())
         curve.append(float(rollout.terminated.sum()) / episodes if episodes else float("nan"))

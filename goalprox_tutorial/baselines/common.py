@@ -6,14 +6,18 @@ BC, BCO and SQIL do not go through ``training.train``'s loop, but they use its r
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from torch import nn
 
+from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations
+from goalprox_tutorial.evaluation import Policy
 from goalprox_tutorial.networks import EnsembleMLP, GridEncoder
+from goalprox_tutorial.rollouts import Rollout
+from goalprox_tutorial.runs import Run
 
 # --- data -------------------------------------------------------------------------------------
 
@@ -80,3 +84,43 @@ def _action_tensor(actions: np.ndarray) -> torch.Tensor:
     """Discrete actions as int64 (K,), continuous ones as float32 (K, action_dim)."""
     tensor = torch.as_tensor(actions)
     return tensor.long() if np.issubdtype(actions.dtype, np.integer) else tensor.float()
+
+
+# --- the step loop of the off-policy trainers (SQIL, GoalGAIL) -----------------------------------
+
+
+@dataclass
+class StepLogs:
+    """What an off-policy trainer logs between two evaluations: the values of each update and the
+    outcomes of the training episodes that ended."""
+
+    values: dict[str, list[float]] = field(default_factory=dict)
+    successes: int = 0
+    episodes: int = 0
+
+    def add(self, logs: dict[str, float]) -> None:
+        for name, value in logs.items():
+            self.values.setdefault(name, []).append(value)
+
+    def count(self, rollout: Rollout) -> None:
+        self.successes += int(rollout.terminated.sum())
+        self.episodes += int(rollout.dones.sum())
+
+    def flush(self) -> dict[str, float]:
+        """The means since the last flush, the training episodes' success rate and count; then reset."""
+        logs = {name: float(np.mean(values)) for name, values in self.values.items() if values}
+        logs |= {"train/success_rate": self.successes / max(self.episodes, 1), "train/episodes": self.episodes}
+        self.values, self.successes, self.episodes = {}, 0, 0
+        return logs
+
+
+def evaluate_if_due(run: Run, model: Policy, config: TrainConfig, step: int, logs: StepLogs) -> bool:
+    """After batched step ``step`` (of ``num_envs`` environment steps each): evaluate when the run
+    crossed a multiple of ``eval_interval * num_envs * num_steps`` environment steps (as the PPO
+    methods) or took its last step. Returns True to stop (``on_evaluation`` asked to)."""
+    every = config.eval_interval * config.num_envs * config.num_steps
+    env_steps = step * config.num_envs
+    last = step == config.total_steps // config.num_envs
+    if env_steps // every > (env_steps - config.num_envs) // every or last:
+        return run.evaluate(model, env_steps, logs.flush())
+    return False

@@ -47,7 +47,7 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
-from goalprox_tutorial.baselines.common import expert_transitions
+from goalprox_tutorial.baselines.common import StepLogs, evaluate_if_due, expert_transitions
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
@@ -290,12 +290,10 @@ def train_goalgail(
             "discriminator/agent_accuracy": (logits[len(e) :] < 0).float().mean().item(),
         }
 
-    eval_every = config.eval_interval * config.num_envs * config.num_steps  # as the PPO methods
     batched_steps = config.total_steps // config.num_envs
     run.evaluate(actor, 0, {})
-    window: dict[str, list[float]] = {}
-    credit = {"policy": 0.0, "discriminator": 0.0}
-    successes = episodes = 0
+    logs = StepLogs()
+    credit = {"policy": 0.0, "discriminator": 0.0}  # updates owed, at the rates per environment step
     bar = tqdm(
         total=batched_steps * config.num_envs,
         desc=f"goalgail {config.task}",
@@ -322,22 +320,16 @@ def train_goalgail(
                     staged.terminated[episode],
                 )
             lengths[rollout.dones[0]] = 0
-            successes, episodes = successes + int(rollout.terminated.sum()), episodes + int(rollout.dones.sum())
+            logs.count(rollout)
             if len(replay):
                 credit["policy"] += config.num_envs * g.policy_updates_per_step
                 credit["discriminator"] += config.num_envs * g.discriminator_updates_per_step
                 for name, update in (("policy", policy_step), ("discriminator", discriminator_step)):
                     while credit[name] >= 1:
                         credit[name] -= 1
-                        for key, value in update().items():
-                            window.setdefault(key, []).append(value)
+                        logs.add(update())
         bar.update(config.num_envs)
-        env_steps = step * config.num_envs
-        if env_steps // eval_every > (env_steps - config.num_envs) // eval_every or step == batched_steps:
-            logs = {name: float(np.mean(values)) for name, values in window.items() if values}
-            logs |= {"train/success_rate": successes / max(episodes, 1), "train/episodes": episodes}
-            if run.evaluate(actor, env_steps, logs):
-                break
-            window, successes, episodes = {}, 0, 0
+        if evaluate_if_due(run, actor, config, step, logs):
+            break
     bar.close()
     return run.finish(actor, {"critic": critic.state_dict(), "discriminator": discriminator.state_dict()})

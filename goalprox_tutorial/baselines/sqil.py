@@ -35,14 +35,13 @@ import copy
 import os
 from typing import Callable
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 from torch.distributions import Categorical
 from tqdm.auto import tqdm
 
-from goalprox_tutorial.baselines.common import ActionNetwork, expert_transitions
+from goalprox_tutorial.baselines.common import ActionNetwork, StepLogs, evaluate_if_due, expert_transitions
 from goalprox_tutorial.baselines.sqil_continuous import train_sqil_continuous
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.rollouts import RingBuffer, collect_rollout
@@ -159,12 +158,10 @@ def train_sqil(
     target_network = copy.deepcopy(q_network).requires_grad_(False)
     optimizer = torch.optim.Adam(q_network.parameters(), lr=config.sqil.lr)
 
-    eval_every = config.eval_interval * config.num_envs * config.num_steps  # as the PPO methods
     batched_steps = config.total_steps // config.num_envs
     half = config.sqil.batch_size // 2
     run.evaluate(q_network, 0, {})
-    window: dict[str, list[float]] = {"losses/sqil": [], "sqil/q_expert": [], "sqil/q_agent": []}
-    successes = episodes = 0
+    logs = StepLogs()
     bar = tqdm(
         total=batched_steps * config.num_envs,
         desc=f"sqil {config.task}",
@@ -176,7 +173,7 @@ def train_sqil(
         with run.autocast:
             rollout, obs = collect_rollout(env, q_network, obs, 1)  # one step of every environment
             agent.add(rollout.states[0], rollout.actions[0], rollout.next_states()[0], rollout.terminated[0])
-            successes, episodes = successes + int(rollout.terminated.sum()), episodes + int(rollout.dones.sum())
+            logs.count(rollout)
             if agent.size >= half:
                 batch = balanced_batch(expert, agent, config.sqil.batch_size, run.generator)
                 loss, q_taken = sqil_loss(q_network, target_network, batch, config.sqil.gamma)
@@ -184,17 +181,15 @@ def train_sqil(
                 loss.backward()
                 optimizer.step()
                 polyak_update(target_network, q_network, config.sqil.target_tau)
-                window["losses/sqil"].append(loss.item())
-                window["sqil/q_expert"].append(q_taken[:half].mean().item())
-                window["sqil/q_agent"].append(q_taken[half:].mean().item())
+                logs.add(
+                    {
+                        "losses/sqil": loss.item(),
+                        "sqil/q_expert": q_taken[:half].mean().item(),
+                        "sqil/q_agent": q_taken[half:].mean().item(),
+                    }
+                )
         bar.update(config.num_envs)
-        env_steps = step * config.num_envs
-        if env_steps // eval_every > (env_steps - config.num_envs) // eval_every or step == batched_steps:
-            logs = {name: float(np.mean(values)) for name, values in window.items() if values}
-            logs |= {"train/success_rate": successes / max(episodes, 1), "train/episodes": episodes}
-            if run.evaluate(q_network, env_steps, logs):
-                break
-            window = {name: [] for name in window}
-            successes = episodes = 0
+        if evaluate_if_due(run, q_network, config, step, logs):
+            break
     bar.close()
     return run.finish(q_network, {"target": target_network.state_dict()})

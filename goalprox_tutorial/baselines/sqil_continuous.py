@@ -36,7 +36,7 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
-from goalprox_tutorial.baselines.common import expert_transitions
+from goalprox_tutorial.baselines.common import StepLogs, evaluate_if_due, expert_transitions
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.rollouts import RingBuffer, collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
@@ -207,12 +207,10 @@ def train_sqil_continuous(
     states = data.states.float()
     sac = SoftActorCritic(states.mean(0), states.std(0) + 1e-3, int(np.prod(spec.action_space.shape)), config)
 
-    eval_every = config.eval_interval * config.num_envs * config.num_steps  # as the PPO methods
     batched_steps = config.total_steps // config.num_envs
     half = config.sqil.batch_size // 2
     run.evaluate(sac.actor, 0, {})
-    window: dict[str, list[float]] = {}
-    successes = episodes = 0
+    logs = StepLogs()
     bar = tqdm(
         total=batched_steps * config.num_envs,
         desc=f"sqil {config.task}",
@@ -229,19 +227,11 @@ def train_sqil_continuous(
                 next_states=rollout.next_states()[0],
                 terminated=rollout.terminated[0],
             )
-            successes += int(rollout.terminated.sum())
-            episodes += int(rollout.dones.sum())
+            logs.count(rollout)
             if agent.size >= half:
-                logs = sac.update(sample_balanced(expert, agent, config.sqil.batch_size, run.generator))
-                for name, value in logs.items():
-                    window.setdefault(name, []).append(value)
+                logs.add(sac.update(sample_balanced(expert, agent, config.sqil.batch_size, run.generator)))
         bar.update(config.num_envs)
-        env_steps = step * config.num_envs
-        if env_steps // eval_every > (env_steps - config.num_envs) // eval_every or step == batched_steps:
-            logs = {name: float(np.mean(values)) for name, values in window.items() if values}
-            logs |= {"train/success_rate": successes / max(episodes, 1), "train/episodes": episodes}
-            if run.evaluate(sac.actor, env_steps, logs):
-                break
-            window, successes, episodes = {}, 0, 0
+        if evaluate_if_due(run, sac.actor, config, step, logs):
+            break
     bar.close()
     return run.finish(sac.actor, sac.state_dict())
