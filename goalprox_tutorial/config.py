@@ -431,3 +431,23 @@ def _check_field(name: str, value: Any, default: Any) -> None:
             raise ValueError(f"unknown {name} {value!r}; expected one of {list(CHOICES[name])}")
     elif not isinstance(value, str):
         raise ValueError(f"{name} must be a string, got {value!r}")
+
+
+def _document_fields(cls: type, prefix: str = "") -> None:
+    """Append each field's default, allowed values and comment (``field_help``) to ``cls.__doc__``,
+    so ``help(TrainConfig)`` and ``help(ProximityConfig)`` explain every setting as ``--help`` does."""
+    helps = field_help(cls)
+    lines = []
+    for f in dataclasses.fields(cls):
+        if f.name in SECTIONS and not prefix:
+            lines.append(f"    {f.name}: {SECTIONS[f.name].__name__} (its fields: help({SECTIONS[f.name].__name__}))")
+            continue
+        choices = CHOICES.get(prefix + f.name)
+        allowed = f"; one of {list(choices)}" if choices else ""
+        lines.append(f"    {f.name} = {f.default!r}{allowed}: {helps.get(f.name, '')}")
+    cls.__doc__ = f"{(cls.__doc__ or '').rstrip()}\n\n    Fields:\n" + "\n".join(lines) + "\n"
+
+
+_document_fields(TrainConfig)
+for _name, _section in SECTIONS.items():
+    _document_fields(_section, f"{_name}.")

@@ -301,3 +301,17 @@ def test_every_setting_has_help_text_and_a_flag():
                 continue
             assert helps.get(f.name), f"{cls.__name__}.{f.name} has no comment to show as help"
             assert f"--{prefix}{f.name}".replace("_", "-") in train_help
+
+
+def test_help_of_every_config_class_explains_each_field():
+    import dataclasses
+
+    from goalprox_tutorial.config import SECTIONS, TrainConfig, field_help
+
+    for cls in (TrainConfig, *SECTIONS.values()):
+        fields_part = cls.__doc__.split("Fields:", 1)[1]
+        for f in dataclasses.fields(cls):
+            line = next(line for line in fields_part.splitlines() if line.strip().startswith(f"{f.name}"))
+            if f.name not in SECTIONS:
+                assert field_help(cls)[f.name] in line and repr(f.default) in line, (cls.__name__, f.name)
+    assert "one of ['spatial', 'strided']" in SECTIONS["proximity"].__doc__
