@@ -19,6 +19,8 @@ from goalprox_tutorial.training import (
     Rollout,
     StateBuffer,
     TrainConfig,
+    collect_rollout,
+    make_env,
     make_reward_source,
     train,
 )
@@ -390,3 +392,34 @@ def test_without_bootstrapping_a_time_out_ends_the_return_as_a_goal_does(monkeyp
     seen.clear()
     train(tiny(max_steps=5, ppo={"bootstrap_truncation": False}), progress=False)
     assert all(torch.equal(m, d) for m, d in zip(seen["masks"], seen["dones"]))  # every end is terminal
+
+
+@pytest.mark.parametrize("preset", ["linear", "delta0.8", "delta0.99"])
+def test_a_label_preset_trains_on_its_labels(navigation_demos_25, preset):
+    from goalprox_tutorial.proximity import proximity_labels
+
+    config = TrainConfig.for_task("navigation", preset=preset)
+    source = make_reward_source(config, navigation_demos_25, torch.Generator().manual_seed(0))
+    length = int(navigation_demos_25.lengths[0])
+    kind = "linear" if preset == "linear" else "exp"
+    expected = proximity_labels(length, config.proximity.delta, kind, horizon=config.max_steps)
+    np.testing.assert_allclose(source.expert_labels[: length + 1].numpy(), expected, rtol=1e-6)
+    default = make_reward_source(TrainConfig.for_task("navigation"), navigation_demos_25, torch.Generator())
+    assert not torch.allclose(source.expert_labels, default.expert_labels)
+
+
+def test_the_no_uncertainty_preset_rewards_the_change_of_the_mean_only(navigation_demos_25):
+    from goalprox_tutorial.proximity import proximity_rewards
+
+    config = TrainConfig.for_task("navigation", preset="no-uncertainty")
+    source = make_reward_source(config, navigation_demos_25, torch.Generator().manual_seed(0))
+    env = make_env("navigation", num_envs=4)
+    rollout, _ = collect_rollout(env, ActorCritic((19, 19, 4), env.single_action_space), env.reset(seed=2)[0], 6)
+    rewards, _ = source.rewards(rollout)
+    with torch.no_grad():
+        now, nxt = (ensemble_stats(source.ensemble(x.flatten(0, 1))) for x in (rollout.states, rollout.next_states()))
+    changes = (nxt.mean.clamp(0, 1) - now.mean.clamp(0, 1)).reshape(rewards.shape)
+    torch.testing.assert_close(rewards, changes)  # no -lambda U term
+    assert nxt.std.abs().sum() > 0  # the ensemble does disagree: the default would subtract it
+    with_penalty = proximity_rewards(now.mean, nxt.mean, nxt.std, 0.01).reshape(rewards.shape)
+    assert not torch.allclose(rewards, with_penalty)
