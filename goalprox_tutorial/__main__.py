@@ -87,7 +87,7 @@ def _add_config_flags(parser: argparse.ArgumentParser) -> None:
     """
     groups = [("", TrainConfig, TrainConfig(), parser)]
     for name, section in SECTIONS.items():
-        group = parser.add_argument_group(name, section.__doc__)
+        group = parser.add_argument_group(name, (section.__doc__ or "").split("\n\n    Fields:")[0])
         groups.append((f"{name}.", section, getattr(TrainConfig(), name), group))
     for prefix, cls, defaults, group in groups:
         helps = field_help(cls)

@@ -14,14 +14,13 @@ Every field is a flag of ``python -m goalprox_tutorial train`` (``--proximity-lr
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from goalprox_tutorial.checks import check_int, check_real
+from goalprox_tutorial.fieldhelp import document_fields, field_help  # noqa: F401 (field_help re-exported)
 from goalprox_tutorial.networks import ENCODERS
 from goalprox_tutorial.ppo import ADVANTAGE_SCOPES, POLICY_HEADS, PPOConfig
 from goalprox_tutorial.presets import FAST, PRESET_TASKS, PRESETS, TASK_DEFAULTS
@@ -321,25 +320,6 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
 
-def field_help(cls: type) -> dict[str, str]:
-    """The comments on each field of the dataclass ``cls`` (the lines above it and the one after
-    it; not a heading, ``# --- ...``), as one text per field: the CLI's help text."""
-    helps, above = {}, []
-    for line in inspect.getsource(cls).splitlines():
-        comment = re.fullmatch(r"    # (.*)", line)
-        if comment and comment[1].startswith("--- "):  # a heading over a group of fields
-            above = []
-            continue
-        if comment:
-            above.append(comment[1])
-            continue
-        declared = re.fullmatch(r"    (\w+): [^=]+=.*?(?:  # (.*))?", line)
-        if declared:
-            helps[declared[1]] = " ".join([*above, *([declared[2]] if declared[2] else [])])
-        above = []
-    return helps
-
-
 # --- checks -----------------------------------------------------------------------------------
 
 CHOICES: dict[str, tuple[str, ...]] = {
@@ -433,21 +413,4 @@ def _check_field(name: str, value: Any, default: Any) -> None:
         raise ValueError(f"{name} must be a string, got {value!r}")
 
 
-def _document_fields(cls: type, prefix: str = "") -> None:
-    """Append each field's default, allowed values and comment (``field_help``) to ``cls.__doc__``,
-    so ``help(TrainConfig)`` and ``help(ProximityConfig)`` explain every setting as ``--help`` does."""
-    helps = field_help(cls)
-    lines = []
-    for f in dataclasses.fields(cls):
-        if f.name in SECTIONS and not prefix:
-            lines.append(f"    {f.name}: {SECTIONS[f.name].__name__} (its fields: help({SECTIONS[f.name].__name__}))")
-            continue
-        choices = CHOICES.get(prefix + f.name)
-        allowed = f"; one of {list(choices)}" if choices else ""
-        lines.append(f"    {f.name} = {f.default!r}{allowed}: {helps.get(f.name, '')}")
-    cls.__doc__ = f"{(cls.__doc__ or '').rstrip()}\n\n    Fields:\n" + "\n".join(lines) + "\n"
-
-
-_document_fields(TrainConfig)
-for _name, _section in SECTIONS.items():
-    _document_fields(_section, f"{_name}.")
+document_fields(TrainConfig, SECTIONS, CHOICES)  # help(TrainConfig), help(ProximityConfig), ... explain every field
