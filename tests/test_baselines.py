@@ -15,9 +15,9 @@ from helpers import TINY as BASE
 
 from goalprox_tutorial.baselines.bc import behavioural_cloning, policy_network, split_by_trajectory
 from goalprox_tutorial.baselines.bco import InverseDynamics, UniformPolicy, inverse_update, moved, train_bco
-from goalprox_tutorial.baselines.common import expert_transitions
+from goalprox_tutorial.baselines.common import TransitionBuffer, balanced_batch, expert_transitions
 from goalprox_tutorial.baselines.discriminators import DiscriminatorReward, discriminator_inputs
-from goalprox_tutorial.baselines.sqil import TransitionBuffer, balanced_batch, soft_bellman_targets
+from goalprox_tutorial.baselines.sqil import soft_bellman_targets
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.experiments import read_metrics
 from goalprox_tutorial.networks import EnsembleLinear

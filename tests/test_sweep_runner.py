@@ -12,7 +12,8 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import STRIDED_FLAGS
+from helpers import STRIDED_FLAGS, tiny_config
+from helpers import TINY as TINY_RUN
 
 from goalprox_tutorial import experiments
 from goalprox_tutorial.experiments import run_is_finished
@@ -153,25 +154,10 @@ def test_a_lock_of_a_live_process_is_respected(tmp_path):
 
 
 def test_a_final_json_of_another_config_is_not_finished(tmp_path):
-    from goalprox_tutorial.training import TrainConfig, train
+    from goalprox_tutorial.training import train
 
     out = tmp_path / "run"
-    train(
-        TrainConfig.for_task(
-            "navigation",
-            total_steps=128,
-            num_envs=8,
-            num_steps=16,
-            eval_episodes=4,
-            torch_threads=1,
-            policy={"encoder": "strided"},
-            proximity={"encoder": "strided", "pretrain_epochs": 1},
-            discriminator={"encoder": "strided"},
-            bco={"inverse_encoder": "strided"},
-        ),
-        out,
-        progress=False,
-    )
+    train(tiny_config(TINY_RUN, total_steps=128, eval_episodes=4), out, progress=False)
     assert run_is_finished(out)
     config = json.loads((out / "config.json").read_text())
     (out / "config.json").write_text(json.dumps({**config, "seed": 7}, indent=2) + "\n")  # a new run started here

@@ -16,7 +16,7 @@ from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.evaluation import Policy
 from goalprox_tutorial.networks import EnsembleMLP, GridEncoder
-from goalprox_tutorial.rollouts import Rollout
+from goalprox_tutorial.rollouts import RingBuffer, Rollout
 from goalprox_tutorial.runs import Run
 
 # --- data -------------------------------------------------------------------------------------
@@ -84,6 +84,36 @@ def _action_tensor(actions: np.ndarray) -> torch.Tensor:
     """Discrete actions as int64 (K,), continuous ones as float32 (K, action_dim)."""
     tensor = torch.as_tensor(actions)
     return tensor.long() if np.issubdtype(actions.dtype, np.integer) else tensor.float()
+
+
+# --- SQIL's replay (discrete and continuous) -----------------------------------------------------
+
+
+class TransitionBuffer(RingBuffer):
+    """``RingBuffer`` of the last ``capacity`` transitions, all with the same ``reward``."""
+
+    def __init__(self, capacity: int, reward: float) -> None:
+        super().__init__(capacity)
+        self.reward = reward
+
+    def add(
+        self, states: torch.Tensor, actions: torch.Tensor, next_states: torch.Tensor, terminated: torch.Tensor
+    ) -> None:
+        """Append transitions: states, next_states (B, *state), actions (B,), terminated (B,) bool."""
+        super().add(states=states, actions=actions, next_states=next_states, terminated=terminated)
+
+    def sample(self, count: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+        """``count`` transitions drawn uniformly, with ``rewards`` (count,)."""
+        return {**super().sample(count, generator), "rewards": torch.full((count,), self.reward)}
+
+
+def balanced_batch(
+    expert: TransitionBuffer, agent: TransitionBuffer, batch_size: int, generator: torch.Generator
+) -> dict[str, torch.Tensor]:
+    """``batch_size`` transitions, the first half from the expert replay (reward 1), the rest from
+    the agent's (reward 0)."""
+    halves = expert.sample(batch_size // 2, generator), agent.sample(batch_size - batch_size // 2, generator)
+    return {name: torch.cat([halves[0][name], halves[1][name]]) for name in halves[0]}
 
 
 # --- the step loop of the off-policy trainers (SQIL, GoalGAIL) -----------------------------------

@@ -41,10 +41,17 @@ from torch import nn
 from torch.distributions import Categorical
 from tqdm.auto import tqdm
 
-from goalprox_tutorial.baselines.common import ActionNetwork, StepLogs, evaluate_if_due, expert_transitions
+from goalprox_tutorial.baselines.common import (
+    ActionNetwork,
+    StepLogs,
+    TransitionBuffer,
+    balanced_batch,
+    evaluate_if_due,
+    expert_transitions,
+)
 from goalprox_tutorial.baselines.sqil_continuous import train_sqil_continuous
 from goalprox_tutorial.config import TrainConfig
-from goalprox_tutorial.rollouts import RingBuffer, collect_rollout
+from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
 
@@ -68,33 +75,6 @@ class SoftQNetwork(nn.Module):
         dist = Categorical(logits=q_values / self.temperature)
         actions = q_values.argmax(-1) if deterministic else dist.sample()
         return actions, dist.log_prob(actions)
-
-
-class TransitionBuffer(RingBuffer):
-    """``RingBuffer`` of the last ``capacity`` transitions, all with the same ``reward``."""
-
-    def __init__(self, capacity: int, reward: float) -> None:
-        super().__init__(capacity)
-        self.reward = reward
-
-    def add(
-        self, states: torch.Tensor, actions: torch.Tensor, next_states: torch.Tensor, terminated: torch.Tensor
-    ) -> None:
-        """Append transitions: states, next_states (B, *state), actions (B,), terminated (B,) bool."""
-        super().add(states=states, actions=actions, next_states=next_states, terminated=terminated)
-
-    def sample(self, count: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
-        """``count`` transitions drawn uniformly, with ``rewards`` (count,)."""
-        return {**super().sample(count, generator), "rewards": torch.full((count,), self.reward)}
-
-
-def balanced_batch(
-    expert: TransitionBuffer, agent: TransitionBuffer, batch_size: int, generator: torch.Generator
-) -> dict[str, torch.Tensor]:
-    """``batch_size`` transitions, the first half from the expert replay (reward 1), the rest from
-    the agent's (reward 0)."""
-    halves = expert.sample(batch_size // 2, generator), agent.sample(batch_size - batch_size // 2, generator)
-    return {name: torch.cat([halves[0][name], halves[1][name]]) for name in halves[0]}
 
 
 def soft_bellman_targets(

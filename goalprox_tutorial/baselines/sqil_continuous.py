@@ -36,9 +36,15 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
-from goalprox_tutorial.baselines.common import StepLogs, evaluate_if_due, expert_transitions
+from goalprox_tutorial.baselines.common import (
+    StepLogs,
+    TransitionBuffer,
+    balanced_batch,
+    evaluate_if_due,
+    expert_transitions,
+)
 from goalprox_tutorial.config import TrainConfig
-from goalprox_tutorial.rollouts import RingBuffer, collect_rollout
+from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
 
@@ -169,16 +175,6 @@ class SoftActorCritic:
         }
 
 
-def sample_balanced(
-    expert: RingBuffer, agent: RingBuffer, batch_size: int, generator: torch.Generator
-) -> dict[str, torch.Tensor]:
-    """``batch_size`` transitions, the first half expert (reward 1), the rest the agent's (reward 0)."""
-    halves = expert.sample(batch_size // 2, generator), agent.sample(batch_size - batch_size // 2, generator)
-    batch = {name: torch.cat([halves[0][name], halves[1][name]]) for name in halves[0]}
-    batch["rewards"] = torch.cat([torch.ones(batch_size // 2), torch.zeros(batch_size - batch_size // 2)])
-    return batch
-
-
 def train_sqil_continuous(
     config: TrainConfig,
     out_dir: str | os.PathLike | None = None,
@@ -193,14 +189,9 @@ def train_sqil_continuous(
     if demos.actions is None:
         raise ValueError(f"SQIL needs the expert's actions; {config.demos_path()} has none")
     data = expert_transitions(demos)
-    expert = RingBuffer(len(data.states))
-    expert.add(
-        states=data.states,
-        actions=data.actions.float().clamp(-1, 1),
-        next_states=data.next_states,
-        terminated=data.terminal,
-    )
-    agent = RingBuffer(config.sqil.buffer_size)
+    expert = TransitionBuffer(len(data.states), reward=1.0)
+    expert.add(data.states, data.actions.float().clamp(-1, 1), data.next_states, data.terminal)
+    agent = TransitionBuffer(config.sqil.buffer_size, reward=0.0)
     spec = get_task(config.task)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
@@ -221,15 +212,10 @@ def train_sqil_continuous(
     for step in range(1, batched_steps + 1):
         with run.autocast:
             rollout, obs = collect_rollout(env, sac.actor, obs, 1)  # one step of every environment
-            agent.add(
-                states=rollout.states[0],
-                actions=rollout.actions[0],
-                next_states=rollout.next_states()[0],
-                terminated=rollout.terminated[0],
-            )
+            agent.add(rollout.states[0], rollout.actions[0], rollout.next_states()[0], rollout.terminated[0])
             logs.count(rollout)
             if agent.size >= half:
-                logs.add(sac.update(sample_balanced(expert, agent, config.sqil.batch_size, run.generator)))
+                logs.add(sac.update(balanced_batch(expert, agent, config.sqil.batch_size, run.generator)))
         bar.update(config.num_envs)
         if evaluate_if_due(run, sac.actor, config, step, logs):
             break
