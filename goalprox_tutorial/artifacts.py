@@ -11,6 +11,8 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
+import torch
+
 VERSIONED_PACKAGES = ("goalprox_tutorial", "numpy", "gymnasium", "gymnasium-robotics", "mujoco", "torch")
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,6 +50,7 @@ def machine() -> dict[str, Any]:
         "platform": platform.platform(),
         "processor": platform.machine(),
         "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
     }
 
 

@@ -196,7 +196,7 @@ class TrainConfig:
     eval_episodes: int = 200  # fixed evaluation episodes (the same seeds every time)
     # --- compute
     precision: str = "fp32"  # "bf16" runs the networks under bfloat16 autocast (fast on AMX CPUs)
-    torch_threads: int = 0  # 0 = one per CPU core
+    torch_threads: int = 0  # 0 = keep torch's setting (one per core unless set, e.g. by modes.pin_threads)
     # --- the components
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)

@@ -114,7 +114,8 @@ def start_run(
     ``config.json``. Every trainer (``train`` and the baselines without PPO) starts here."""
     config.validate()
     check_seeds_apart(config.seed, config.num_envs, config.eval_episodes)
-    torch.set_num_threads(config.torch_threads or os.cpu_count() or 1)
+    if config.torch_threads:
+        torch.set_num_threads(config.torch_threads)
     torch.manual_seed(config.seed)
     # No weight cache: parameters change inside the autocast region (optimiser steps), and a
     # cached bfloat16 copy would silently keep the old weights.
