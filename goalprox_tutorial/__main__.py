@@ -169,7 +169,7 @@ def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
     other = "--noises" if knob == "coverage" else "--coverages"
     if (args.noises if knob == "coverage" else args.coverages) is not None:
         raise ValueError(f"{args.task} sweeps over {knob}: use --{knob}s, not {other}")
-    values = values or ([1.0, 0.75, 0.5, 0.25] if knob == "coverage" else [1.0, 1.25, 1.75, 2.0])
+    values = values or list(TASKS[args.task].settings)
     if args.preset:
         extra = ["--preset", args.preset, *extra]
     runs = sweep_runs(args.task, args.methods, values, args.seeds, Path(args.out), variant=args.preset or "")
@@ -243,7 +243,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help="NAVIGATION, MAZE2D: fraction of start/goal cells the demonstrations may use, in (0, 1]",
     )
-    demos.add_argument("--noise", type=float, default=1.0, help="FETCH: factor of the block and goal boxes")
+    demos.add_argument(
+        "--noise",
+        type=float,
+        default=None,
+        help="FETCH: factor of the block and goal boxes; ANT REACH: initial joint noise "
+        "(default: the committed demonstrations', FETCH 1, ANT REACH 0)",
+    )
     demos.add_argument("--num-demos", type=int, default=None, help="(default: the task's, Table 1)")
     demos.add_argument("--seed", type=int, default=0)
     demos.add_argument("--max-steps", type=int, default=None, help="episode length (task default)")
@@ -278,7 +284,12 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--coverages", type=_comma_list(float), default=None, help="NAVIGATION, MAZE2D (default: 1.0,0.75,0.5,0.25)"
     )
-    sweep.add_argument("--noises", type=_comma_list(float), default=None, help="FETCH (default: 1.0,1.25,1.75,2.0)")
+    sweep.add_argument(
+        "--noises",
+        type=_comma_list(float),
+        default=None,
+        help="FETCH (default: 1.0,1.25,1.75,2.0), ANT REACH (0,...,0.05)",
+    )
     sweep.add_argument("--seeds", type=_comma_list(int), default=[0, 1, 2])
     sweep.add_argument(
         "--preset",

@@ -284,7 +284,8 @@ class TrainConfig:
     def demos_path(self) -> Path:
         if self.demos:
             return Path(self.demos)
-        demonstrated = self.coverage if self.knob == "coverage" else 1.0  # FETCH's demos are at noise 1
+        spec = get_task(self.task)
+        demonstrated = getattr(self, self.knob) if spec.demo_setting is None else spec.demo_setting
         return PACKAGE_ROOT / "data" / "demos" / f"{self.task}_{setting_name(self.knob, demonstrated)}"
 
     def validate(self) -> None:
@@ -300,6 +301,7 @@ class TrainConfig:
             _check_field(name, value, default)
             if name == other and value != default:
                 raise ValueError(f"{self.task} has no {other} knob (its knob is {spec.knob}); got {other}={value}")
+        spec.check_setting(getattr(self, spec.knob))
         if self.proximity.action_input and self.proximity.agent_data != "acted":
             raise ValueError(
                 "proximity.action_input needs proximity.agent_data='acted' (the actions of the states acted in)"
@@ -348,7 +350,7 @@ INTEGER_LOWER = {
 # every float field: (low, high or None, which ends are open) -- "(]" is low < value <= high
 REAL_RANGES: dict[str, tuple[float, float | None, str]] = {
     "coverage": (0, 1, "(]"),
-    "noise": (0, None, "()"),
+    "noise": (0, None, "[)"),  # and the task's own check (FETCH: > 0)
     "ppo.learning_rate": (0, None, "()"),
     "ppo.gamma": (0, 1, "(]"),
     "ppo.gae_lambda": (0, 1, "(]"),

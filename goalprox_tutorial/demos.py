@@ -163,10 +163,16 @@ def _first_episodes(
 
 
 def collect_demos(
-    task: str, num_demos: int, seed: int, coverage: float = 1.0, max_steps: int | None = None, noise: float = 1.0
+    task: str,
+    num_demos: int,
+    seed: int,
+    coverage: float = 1.0,
+    max_steps: int | None = None,
+    noise: float | None = None,
 ) -> Demonstrations:
     """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``
-    (NAVIGATION, MAZE2D) or noise factor ``noise`` (FETCH; the paper's demonstrations use 1).
+    (NAVIGATION, MAZE2D) or ``noise`` (FETCH, ANT REACH; default the task's ``demo_setting``,
+    the paper's: FETCH 1, ANT REACH 0).
 
     Episodes are the first episode of environment seeds ``seed, seed + 1, ...``, played
     ``num_demos`` at a time in one batched environment; only episodes that reach the goal are
@@ -178,7 +184,9 @@ def collect_demos(
     check_int("seed", seed, 0)
     max_steps = spec.default_max_steps if max_steps is None else max_steps
     check_int("max_steps", max_steps, 1)
-    knob = {"coverage": coverage} if spec.knob == "coverage" else {"noise": noise}
+    knob = (
+        {"coverage": coverage} if spec.knob == "coverage" else {"noise": spec.demo_setting if noise is None else noise}
+    )
     env = make_env(task, num_envs=num_demos, max_steps=max_steps, **knob, **spec.demo_params)
     kept_obs: list[np.ndarray] = []
     kept_actions: list[np.ndarray] = []

@@ -30,10 +30,20 @@ _FETCH: dict[str, Any] = {
     "proximity": {**_CONTINUOUS["proximity"], "uncertainty_coef": 0.001},
     "ppo": {**_CONTINUOUS["ppo"], "learning_rate": 1e-3},
 }
+# ANT REACH: rollouts of 16,000 steps (32 copies x 500 steps, 10 episodes each), proximity lr
+# 1e-4 with 128 expert and 128 agent states per update from a FIFO of 16,000; noise 0.05 (Figure 5).
+_ANT: dict[str, Any] = {
+    **_CONTINUOUS,
+    "noise": 0.05,
+    "num_envs": 32,
+    "num_steps": 500,
+    "proximity": {**_CONTINUOUS["proximity"], "lr": 1e-4, "online_samples": 128, "agent_buffer_size": 16_000},
+}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "maze2d": {**_CONTINUOUS, "coverage": 0.5},
     "fetch_push": _FETCH,
     "fetch_pick": _FETCH,
+    "ant_reach": _ANT,
 }
 # TrainConfig.for_task(task, fast=True): a few minutes on 2 CPU cores, the first 300k steps of a
 # full run (the same 5M-step learning-rate schedule), with smaller evaluations

@@ -2,7 +2,7 @@
 
 Introduced in ``notebooks/01_demonstrations.ipynb``. ``episode_frames`` plays one episode of a
 task with any policy (an expert, a trained ``ActorCritic``) and draws it: NAVIGATION as the grid,
-MAZE2D and FETCH with MuJoCo's renderer (``MUJOCO_GL=osmesa`` on a CPU, which the package sets when
+MAZE2D, FETCH and ANT REACH with MuJoCo's renderer (``MUJOCO_GL=osmesa`` on a CPU, which the package sets when
 there is no display; Debian needs ``libosmesa6``). Because every task is seeded per episode,
 playing the expert from a demonstration's seed redraws that demonstration exactly.
 """
@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from goalprox_tutorial.tasks import fetch, get_task, maze2d, navigation
+from goalprox_tutorial.tasks import ant, fetch, get_task, maze2d, navigation
 
 
 @functools.cache
@@ -63,9 +63,11 @@ def episode_frames(
 
 
 def _snapshot(task: str, env: Any) -> Any:
-    """What drawing one moment needs: the state for the grid and the maze, physics for FETCH."""
+    """What drawing one moment needs: the state for the grid and the maze, physics for FETCH and ANT."""
     if task in fetch.VARIANTS:
         return env.states[0].copy(), env.goal[0].copy()
+    if task == "ant_reach":
+        return env.qpos[0].copy(), env.qvel[0].copy()
     return env.observe()[0].copy()
 
 
@@ -74,5 +76,7 @@ def _draw(task: str, snapshots: list[Any]) -> np.ndarray:
         return np.stack([navigation.states_to_rgb(s) for s in snapshots])
     if task == "maze2d":
         return maze2d.render_states(np.stack(snapshots))
-    states, goals = zip(*snapshots)
-    return fetch.render_frames(task, np.stack(states), np.stack(goals))
+    first, second = (np.stack(part) for part in zip(*snapshots))
+    if task == "ant_reach":
+        return ant.render_frames(first, second)  # qpos, qvel
+    return fetch.render_frames(task, first, second)  # physics states, goals

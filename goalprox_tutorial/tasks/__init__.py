@@ -1,7 +1,8 @@
 """Tasks: environments, their state layout and their generalisation knob; nothing about learning.
 
 ``make_env(name, num_envs=..., ...)`` builds the batched environment of a task,
-``make_single_env(name, ...)`` one ``gymnasium.Env``. ``TASKS`` lists what is registered.
+``make_single_env(name, ...)`` one ``gymnasium.Env``. Tasks: ``navigation``, ``maze2d``,
+``fetch_push``, ``fetch_pick``, ``ant_reach``. ``TASKS`` lists what is registered.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorEnv
 
-from goalprox_tutorial.tasks import fetch, maze2d, navigation
+from goalprox_tutorial.tasks import ant, fetch, maze2d, navigation
 
 
 @dataclass(frozen=True)
@@ -23,7 +24,10 @@ class TaskSpec:
 
     ``state_layout`` names the entries of the state's last axis (NAVIGATION: the one-hot channels
     of every cell; vector tasks: every index); it is stored in demonstration metadata.
-    ``action_space`` is one copy's; ``knob`` the generalisation setting ("coverage" or "noise").
+    ``action_space`` is one copy's; ``knob`` the generalisation setting ("coverage" or "noise"),
+    ``settings`` the paper's values of it (Figure 7), ``check_setting`` the task's check of a value
+    (a clear error, or the value as a float), ``demo_setting`` the value the committed
+    demonstrations were collected at (None: at the run's own, as NAVIGATION's and MAZE2D's coverage).
     ``first_invalid_state`` (or None) checks states against the task's encoding beyond their shape.
     """
 
@@ -35,6 +39,9 @@ class TaskSpec:
     num_demos: int  # demonstrations per setting (Table 1)
     demo_params: dict[str, Any]  # environment parameters for collecting demonstrations
     knob: str
+    settings: tuple[float, ...]
+    check_setting: Callable[[float], float]
+    demo_setting: float | None
     make_vec: Callable[..., VectorEnv]
     make_single: Callable[..., gym.Env]
     # states (T, *state_shape), final (T,) bool -> (index, reason) of the first state that breaks the
@@ -61,6 +68,9 @@ TASKS: dict[str, TaskSpec] = {
         num_demos=250,
         demo_params={},
         knob="coverage",
+        settings=(1.0, 0.75, 0.5, 0.25),
+        check_setting=navigation.validate_coverage,
+        demo_setting=None,
         make_vec=navigation.NavigationVecEnv,
         make_single=navigation.NavigationEnv,
         first_invalid_state=navigation.first_invalid_state,
@@ -74,6 +84,9 @@ TASKS: dict[str, TaskSpec] = {
         num_demos=100,
         demo_params={"terminate_on_success": True},  # each demonstration ends at its goal
         knob="coverage",
+        settings=(1.0, 0.75, 0.5, 0.25),
+        check_setting=navigation.validate_coverage,
+        demo_setting=None,
         make_vec=maze2d.Maze2DVecEnv,
         make_single=maze2d.Maze2DEnv,
     ),
@@ -87,11 +100,29 @@ TASKS: dict[str, TaskSpec] = {
             num_demos=num_demos,
             demo_params={},
             knob="noise",
+            settings=fetch.NOISE_FACTORS,
+            check_setting=fetch.validate_noise,
+            demo_setting=1.0,
             make_vec=functools.partial(fetch.FetchVecEnv, name),
             make_single=functools.partial(fetch.FetchEnv, name),
         )
         for (name, variant), num_demos in zip(fetch.VARIANTS.items(), (664, 1000))  # Table 1
     },
+    "ant_reach": TaskSpec(
+        name="ant_reach",
+        state_shape=ant.STATE_SHAPE,
+        state_layout=ant.STATE_LAYOUT,
+        action_space=gym.spaces.Box(-1.0, 1.0, shape=ant.ACTION_SHAPE, dtype=np.float32),
+        default_max_steps=ant.DEFAULT_MAX_STEPS,
+        num_demos=1000,
+        demo_params={},
+        knob="noise",
+        settings=ant.NOISE_LEVELS,
+        check_setting=ant.validate_noise,
+        demo_setting=0.0,
+        make_vec=ant.AntReachVecEnv,
+        make_single=ant.AntReachEnv,
+    ),
 }
 
 
@@ -107,7 +138,7 @@ def make_env(name: str, num_envs: int = 1, seed: int | None = None, **params: An
     """A batched environment of task ``name`` with ``num_envs`` copies.
 
     ``params`` are the task's own (``max_steps``; ``coverage`` for NAVIGATION and MAZE2D, ``noise``
-    for FETCH). With ``seed`` the copies are seeded ``seed, seed + 1, ...`` and already reset.
+    for FETCH and ANT REACH). With ``seed`` the copies are seeded ``seed, seed + 1, ...`` and already reset.
     """
     return get_task(name).make_vec(num_envs=num_envs, seed=seed, **params)
 

@@ -1,0 +1,202 @@
+"""ANT REACH: the model (the authors' settings on gymnasium's ant), the 132-d state, episodes
+(goal at 5 m, success once within 0.5 m, never an early end), the noise knob, batch == singles,
+seeding, and the contact forces that a step leaves at 0."""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+from goalprox_tutorial import make_env, make_single_env, rendering
+from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.tasks import ant, get_task
+
+
+def test_the_model_is_gymnasiums_ant_with_the_authors_settings():
+    model = ant.ant_model()
+    gymnasium_ant = mujoco.MjModel.from_xml_path(
+        os.path.join(os.path.dirname(gym.__file__), "envs", "mujoco", "assets", "ant.xml")
+    )
+    assert model.opt.timestep == 0.02 and gymnasium_ant.opt.timestep == 0.01
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert (model.nq, model.nv, model.nu, model.nbody) == (22, 20, 8, 15)  # the ant (15, 14, 8, 14) + marker
+    np.testing.assert_array_equal(model.actuator_gear[:, 0], 150.0)
+    np.testing.assert_array_equal(model.actuator_ctrlrange, np.tile([-1.0, 1.0], (8, 1)))
+    np.testing.assert_allclose(model.geom_solimp[:, :3], np.tile([0.8, 0.8, 0.01], (model.ngeom, 1)))
+    np.testing.assert_allclose(model.geom_solref, np.tile([0.02, 1.0], (model.ngeom, 1)))
+    # the ant's own bodies and masses are gymnasium's
+    np.testing.assert_allclose(model.body_mass[: gymnasium_ant.nbody], gymnasium_ant.body_mass)
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+    assert names == ["root", *ant.JOINTS, "goal"]
+
+
+def test_the_goal_marker_touches_the_floor_but_never_the_ant():
+    model = ant.ant_model()
+    marker = model.geom_bodyid == model.nbody - 1
+    floor = 0
+    for geom in np.flatnonzero(~marker):
+        for other in np.flatnonzero(marker):
+            touch = (model.geom_contype[geom] & model.geom_conaffinity[other]) or (
+                model.geom_contype[other] & model.geom_conaffinity[geom]
+            )
+            assert bool(touch) == (geom == floor)
+
+
+def test_state_layout_and_spaces():
+    env = make_env("ant_reach", num_envs=3, seed=0)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (3, 132) and obs.dtype == np.float32 and len(ant.STATE_LAYOUT) == 132
+    np.testing.assert_allclose(obs[:, :20], env.qpos[:, 2:], atol=1e-6)
+    np.testing.assert_allclose(obs[:, 20:40], env.qvel, atol=1e-6)
+    assert np.all(obs[:, ant.CONTACT] == 0.0) and ant.CONTACT.stop - ant.CONTACT.start == 90
+    np.testing.assert_allclose(obs[:, -2:], env.goal - env.qpos[:, :2], atol=1e-6)
+    assert ant.STATE_LAYOUT[0] == "torso_z" and ant.STATE_LAYOUT[-2:] == ("goal_minus_torso_x", "goal_minus_torso_y")
+    spec = get_task("ant_reach")
+    assert spec.state_shape == (132,) and spec.num_actions == 8 and not spec.discrete
+    assert spec.default_max_steps == 50 and spec.num_demos == 1000 and spec.knob == "noise"
+    assert spec.settings == (0.0, 0.01, 0.03, 0.05) and spec.demo_setting == 0.0
+
+
+def test_goals_lie_5_m_away_ahead_or_to_the_sides():
+    env = ant.AntReachVecEnv(2000, seed=0)
+    distance = np.linalg.norm(env.goal, axis=1)
+    np.testing.assert_allclose(distance, 5.0)
+    angle = np.arctan2(env.goal[:, 1], env.goal[:, 0])
+    assert angle.min() >= 0.0 and angle.max() <= np.pi
+    assert angle.min() < 0.05 and angle.max() > np.pi - 0.05  # the whole half circle
+    np.testing.assert_allclose(env.qpos[:, 15:17], env.goal)  # the marker stands on the goal
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.05])
+def test_the_noise_knob_perturbs_the_initial_joints_uniformly(noise):
+    env = ant.AntReachVecEnv(4000, noise=noise, seed=0)
+    start = np.concatenate([ant.INIT_QPOS, ant.GOAL_INIT_QPOS])
+    offset = np.delete(env.qpos - start, [15, 16], axis=1)  # the goal's x, y are set after the noise
+    assert np.abs(offset).max() <= noise
+    if noise:
+        assert np.abs(offset).max() > 0.99 * noise and abs(offset.mean()) < 0.01 * noise
+    assert np.abs(env.qvel).max() <= ant.VELOCITY_NOISE and np.abs(env.qvel).max() > 0.99 * ant.VELOCITY_NOISE
+
+
+@pytest.mark.parametrize("noise", [-0.01, float("nan")])
+def test_bad_noise_raises(noise):
+    with pytest.raises(ValueError, match="noise must be >= 0"):
+        ant.AntReachVecEnv(1, noise=noise)
+
+
+def test_success_counts_once_reached_and_no_episode_ends_early():
+    env = ant.AntReachVecEnv(2, max_steps=10, seed=0)
+    for t in range(1, 11):
+        if t == 3:  # copy 0 is put on its goal for one step, then leaves it
+            env.qpos[0, :2] = env.goal[0]
+        if t == 4:
+            env.qpos[0, :2] = 0.0
+        obs, reward, terminated, truncated, info = env.step(np.zeros((2, 8)))
+        assert not terminated.any() and truncated.all() == (t == 10)
+        assert info["at_goal"][0] == (t == 3) and not info["at_goal"][1]
+        assert info["success"][0] == (t >= 3) and not info["success"][1]
+    assert not env.found_goal.any() and not env.reached_goal.any()  # reset in the same step
+
+
+def test_the_reward_is_the_authors_reaching_reward():
+    env = ant.AntReachVecEnv(3, seed=1)
+    actions = np.array([[0.0] * 8, [0.5] * 8, [2.0] * 8])  # the last is clipped to 1
+    _, reward, *_ = env.step(actions)
+    distance = np.linalg.norm(env.goal - env.qpos[:, :2], axis=1)
+    expected = 1 - distance / 5 - 0.005 * np.array([0.0, 8 * 0.25, 8.0])
+    np.testing.assert_allclose(reward, expected, rtol=1e-5)
+
+
+def test_batch_equals_single_envs_step_for_step():
+    batch = ant.AntReachVecEnv(4, noise=0.05, max_steps=20, seed=10)
+    singles = [ant.AntReachVecEnv(1, noise=0.05, max_steps=20, seed=10 + i) for i in range(4)]
+    rng = np.random.default_rng(0)
+    for _ in range(25):  # through an autoreset
+        actions = rng.uniform(-1, 1, (4, 8))
+        obs, _, _, truncated, _ = batch.step(actions)
+        for i, env in enumerate(singles):
+            single_obs, _, _, single_truncated, _ = env.step(actions[i : i + 1])
+            np.testing.assert_array_equal(single_obs[0], obs[i])
+            assert single_truncated[0] == truncated[i]
+
+
+def test_a_step_is_five_physics_steps_of_mujoco():
+    qpos, qvel, _ = ant.sample_episodes(np.array([3], np.uint64), np.array([0], np.uint64), 0.05)
+    action = np.random.default_rng(1).uniform(-1, 1, (1, 8))
+    stepped_qpos, stepped_qvel = ant.step_physics(qpos, qvel, action)
+    model = ant.ant_model()
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:], data.ctrl[:] = qpos[0], qvel[0], action[0]
+    for _ in range(5):
+        mujoco.mj_step(model, data)
+    np.testing.assert_allclose(stepped_qpos[0], data.qpos, atol=1e-9)
+    np.testing.assert_allclose(stepped_qvel[0], data.qvel, atol=1e-9)
+
+
+def test_a_step_leaves_the_contact_forces_at_zero():
+    """As with the authors' mujoco-py 2.0: cfrc_ext is 0 unless mj_rnePostConstraint is asked for."""
+    env = ant.AntReachVecEnv(1, seed=0)
+    for _ in range(10):  # the ant lands on the floor
+        env.step(np.ones((1, 8)))
+    after_step, requested = ant.contact_forces_after_step(env.qpos[0], env.qvel[0], np.ones(8))
+    assert np.all(after_step == 0.0) and np.abs(requested).max() > 1.0
+
+
+def test_same_seed_same_episodes_and_different_seeds_differ():
+    a, _ = make_env("ant_reach", num_envs=4, noise=0.05).reset(seed=5)
+    b, _ = make_env("ant_reach", num_envs=4, noise=0.05).reset(seed=5)
+    c, _ = make_env("ant_reach", num_envs=4, noise=0.05).reset(seed=6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    np.testing.assert_array_equal(a[1:], c[:-1])  # copy i is seed + i
+
+
+def test_step_before_reset_and_bad_actions_raise():
+    env = ant.AntReachVecEnv(2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((2, 8)))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\(2, 8\)"):
+        env.step(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.full((2, 8), np.nan))
+
+
+def test_check_env_passes():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(make_single_env("ant_reach"), skip_render_check=True)
+
+
+def test_disabled_autoreset_keeps_the_final_state():
+    env = ant.AntReachVecEnv(1, max_steps=3, seed=0, autoreset_mode=AutoresetMode.DISABLED)
+    for _ in range(3):
+        obs, *_ = env.step(np.zeros((1, 8)))
+    assert env.elapsed_steps[0] == 3
+    np.testing.assert_allclose(obs[0, :20], env.qpos[0, 2:], atol=1e-6)
+
+
+@pytest.mark.skipif(rendering.rendering_problem() is not None, reason=str(rendering.rendering_problem()))
+def test_frames_of_an_episode_show_the_ant_and_its_flag():
+    frames, states, success = rendering.episode_frames("ant_reach", lambda obs: np.zeros((1, 8)), seed=0, every=25)
+    assert frames.shape == (3, 240, 320, 3) and frames.dtype == np.uint8  # steps 0, 25 and 50
+    assert states.shape == (51, 132) and not success  # standing still reaches nothing
+    green = (frames[..., 1] > 100) & (frames[..., 0] < 60) & (frames[..., 2] < 60)
+    assert np.all(green.sum(axis=(1, 2)) > 20)  # the flag
+
+
+def test_the_settings_are_tables_2_and_3():
+    config = TrainConfig.for_task("ant_reach")
+    assert config.noise == 0.05 and config.num_envs * config.num_steps == 16_000 and config.max_steps == 50
+    proximity = config.proximity
+    assert (proximity.lr, proximity.batch_size, proximity.online_samples) == (1e-4, 128, 128)
+    assert proximity.agent_buffer_size == 16_000 and proximity.uncertainty_coef == 0.01
+    assert config.policy.normalize_obs and config.ppo.entropy_coef == 0.001
+    assert config.demos_path().name == "ant_reach_noise0.0" and config.env_params(evaluation=True)["noise"] == 0.05
