@@ -6,7 +6,7 @@
 - ``full`` (``GOALPROX_MODE=full``): retrain what the committed runs hold, at their budgets.
 
 Each notebook's first cell prints its mode and what each mode costs there, and pins torch to
-``NOTEBOOK_THREADS`` threads (``pin_threads``).
+``NOTEBOOK_THREADS`` thread outside the full mode (``pin_threads``).
 """
 
 from __future__ import annotations
@@ -16,9 +16,11 @@ import os
 import torch
 
 MODES = ("fast", "load", "full")
-# One thread: the notebooks' numbers are the same on every machine (a thread count changes the
-# order of floating-point sums), and a busy machine slows them down instead of stalling them
-# (OpenMP threads that spin-wait for a core another process holds).
+# One thread in the fast and load modes: the notebooks' numbers are the same on every machine (a
+# thread count changes the order of floating-point sums), and a busy machine slows them down
+# instead of stalling them (OpenMP threads that spin-wait for a core another process holds).
+# Measured on 2 cores (benchmarks/busy_machine.py), one Algorithm-1 update on NAVIGATION: 2
+# threads 1.8 s idle, 8.0 s beside two busy processes; 1 thread 3.0 s idle, 4.7 s beside them.
 NOTEBOOK_THREADS = 1
 
 
@@ -33,10 +35,12 @@ def notebook_mode() -> str:
     return mode
 
 
-def pin_threads(threads: int = NOTEBOOK_THREADS) -> int:
-    """Pin torch to ``threads`` threads for this process (training configs with ``torch_threads=0``
-    keep it); returns the number set."""
-    if threads < 1:
-        raise ValueError(f"threads must be >= 1, got {threads}")
-    torch.set_num_threads(threads)
-    return threads
+def pin_threads(mode: str) -> int:
+    """Pin torch's threads for a notebook in ``mode``; returns the count in use. ``fast`` and
+    ``load``: ``NOTEBOOK_THREADS``. ``full``: left as they are (torch's default, one per core, as the
+    README's ``train`` command), so a full-mode run retraces the committed one."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
+    if mode != "full":
+        torch.set_num_threads(NOTEBOOK_THREADS)
+    return torch.get_num_threads()

@@ -92,12 +92,14 @@ def test_pinned_threads_hold_through_a_run_that_keeps_torchs_setting():
     """``pin_threads`` sets torch's threads; ``torch_threads=0`` keeps them, a number sets them."""
     before = torch.get_num_threads()
     try:
-        assert modes.pin_threads() == modes.NOTEBOOK_THREADS == torch.get_num_threads() == 1
+        torch.set_num_threads(2)
+        assert modes.pin_threads("full") == 2 == torch.get_num_threads()  # as the README's train command
+        assert modes.pin_threads("load") == modes.NOTEBOOK_THREADS == torch.get_num_threads() == 1
         run = runs.start_run(TrainConfig.for_task("navigation", torch_threads=0), None, "test", None)
         assert torch.get_num_threads() == 1 and run.started["machine"]["torch_threads"] == 1
         runs.start_run(TrainConfig.for_task("navigation", torch_threads=2), None, "test", None)
         assert torch.get_num_threads() == 2
-        with pytest.raises(ValueError, match="threads must be >= 1"):
-            modes.pin_threads(0)
+        with pytest.raises(ValueError, match="mode must be one of"):
+            modes.pin_threads("quick")
     finally:
         torch.set_num_threads(before)
