@@ -28,7 +28,8 @@ from goalprox_tutorial.tasks import TASKS, get_task
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 DISCRIMINATOR_METHODS = ("gaifo-s", "gaifo", "gail")  # reward sources in baselines/discriminators.py
-PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, "bfs-oracle")
+CONTROL_METHODS = ("bfs-oracle", "task-reward")  # PPO on a reward that is not learned: no demonstrations
+PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, *CONTROL_METHODS)
 METHODS = (*PPO_METHODS, "bc", "bco", "sqil", "goalgail")  # the last four have their own trainers in baselines/
 AGENT_DATA = ("acted", "episodes")
 PROXIMITY_HEADS = ("paper", "code")
@@ -169,7 +170,9 @@ class TrainConfig:
     # the task whose Tables 2-3 defaults the other fields started from (``for_task`` sets it):
     # validate() refuses TrainConfig(task="maze2d"), which would hold NAVIGATION's settings
     settings_of: str = "navigation"
-    method: str = "goalprox"  # the method (bfs-oracle: PPO on the true BFS distance, a control)
+    # the method (bfs-oracle: PPO on the true BFS distance, a control; task-reward: PPO on the
+    # task's own reward, ANT REACH's expert)
+    method: str = "goalprox"
     coverage: float = 0.25  # NAVIGATION, MAZE2D: of the demonstrations; training and evaluation use 1.0
     noise: float = 1.0  # FETCH: factor of the training and evaluation episodes; demonstrations use 1.0
     demos: str = ""  # demonstration directory; "" = data/demos/<task>_<setting of the demonstrations>

@@ -2,7 +2,8 @@
 
 - the PPO methods (``config.PPO_METHODS``) differ only in their reward source for Algorithm 1:
   ``make_reward_source`` gives goal proximity (``proximity.py``), a discriminator
-  (``baselines/discriminators.py``) or the bfs-oracle control (``baselines/oracle.py``);
+  (``baselines/discriminators.py``), the bfs-oracle control or a task's own reward (``task-reward``,
+  how the ANT REACH expert is trained; both in ``baselines/oracle.py``);
 - BC, BCO, SQIL and GoalGAIL have trainers of their own (``TRAINERS``, in ``baselines/``), which
   ``training.train`` hands them to through ``train_without_ppo``.
 """
@@ -18,7 +19,7 @@ from goalprox_tutorial.baselines.bc import train_bc
 from goalprox_tutorial.baselines.bco import train_bco
 from goalprox_tutorial.baselines.discriminators import DiscriminatorReward
 from goalprox_tutorial.baselines.goalgail import train_goalgail
-from goalprox_tutorial.baselines.oracle import BFSOracleReward
+from goalprox_tutorial.baselines.oracle import BFSOracleReward, TaskReward
 from goalprox_tutorial.baselines.sqil import train_sqil
 from goalprox_tutorial.config import DISCRIMINATOR_METHODS, PPO_METHODS, TrainConfig
 from goalprox_tutorial.demos import Demonstrations
@@ -30,9 +31,9 @@ from goalprox_tutorial.tasks import get_task
 TRAINERS = {"bc": train_bc, "bco": train_bco, "sqil": train_sqil, "goalgail": train_goalgail}
 
 
-def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: torch.Generator) -> RewardSource:
+def make_reward_source(config: TrainConfig, demos: Demonstrations | None, generator: torch.Generator) -> RewardSource:
     """The reward source of ``config.method``, given only its own settings: goal proximity, a
-    discriminator or the bfs-oracle."""
+    discriminator, the bfs-oracle or the task's own reward (these two need no ``demos``)."""
     num_actions = get_task(config.task).num_actions
     if config.method == "goalprox":
         return GoalProximityReward(
@@ -40,6 +41,8 @@ def make_reward_source(config: TrainConfig, demos: Demonstrations, generator: to
         )
     if config.method == "bfs-oracle":
         return BFSOracleReward()
+    if config.method == "task-reward":
+        return TaskReward(config.task)
     if config.method in DISCRIMINATOR_METHODS:
         return DiscriminatorReward(
             demos, config.method, config.discriminator, generator, num_actions, config.cut_agent_at_goal

@@ -42,6 +42,7 @@ class Rollout:
     final_index: torch.Tensor  # (D, 2) long
     last_states: torch.Tensor  # (N, *state)
     after_goal: torch.Tensor  # (T, N) bool: the episode had been at its goal before s_t
+    success: torch.Tensor  # (T, N) bool: the task's success of step t (info["success"], else terminated)
     values: torch.Tensor | None = None  # (T, N) V(s_t) as the policy acted (``with_values``)
 
     @property
@@ -111,7 +112,7 @@ def collect_rollout(
             f"autoreset_mode=AutoresetMode.SAME_STEP)"
         )
     no_goal = np.zeros(len(obs), dtype=bool)
-    states, actions, log_probs, terminated, truncated, after_goal = [], [], [], [], [], []
+    states, actions, log_probs, terminated, truncated, after_goal, success = [], [], [], [], [], [], []
     finals, final_index, values = [], [], []
     for t in range(num_steps):
         obs_tensor = torch.as_tensor(obs)
@@ -127,6 +128,7 @@ def collect_rollout(
         log_probs.append(log_prob)
         terminated.append(torch.as_tensor(term))
         truncated.append(torch.as_tensor(trunc))
+        success.append(torch.as_tensor(np.asarray(info.get("success", term), dtype=bool)))
         if "_final_obs" in info:
             ended = np.flatnonzero(info["_final_obs"])
             # np.stack: a Gymnasium SyncVectorEnv gives an object array (None where no episode ended)
@@ -143,6 +145,7 @@ def collect_rollout(
         final_index=torch.cat(final_index) if final_index else torch.zeros((0, 2), dtype=torch.long),
         last_states=torch.as_tensor(obs),
         after_goal=torch.stack(after_goal),
+        success=torch.stack(success),
         values=torch.stack(values) if with_values else None,
     )
     return rollout, obs

@@ -25,6 +25,7 @@ from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations, load_demos
 from goalprox_tutorial.evaluation import FetchPickProbe, Policy, check_seeds_apart, goal_completion
 from goalprox_tutorial.rollouts import RewardSource
+from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.tasks.fetch import physics
 
 CHECKPOINT_FILE = "checkpoint.pt"
@@ -203,10 +204,11 @@ def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
 
 def load_training_demos(config: TrainConfig) -> Demonstrations:
     """The run's demonstrations (``config.demos_path()``), checked to be at ``config.coverage``
-    (NAVIGATION, MAZE2D) or at noise 1 (FETCH)."""
+    (NAVIGATION, MAZE2D) or at the task's ``demo_setting`` (FETCH: noise 1, ANT REACH: 0)."""
     demos = load_demos(config.demos_path(), task=config.task)
     knob = config.knob
-    expected = config.coverage if knob == "coverage" else 1.0
+    demo_setting = get_task(config.task).demo_setting
+    expected = getattr(config, knob) if demo_setting is None else demo_setting
     if demos.metadata["params"].get(knob) != expected:
         raise ValueError(
             f"{config.demos_path()} holds demonstrations at {knob} "

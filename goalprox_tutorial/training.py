@@ -31,6 +31,7 @@ from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.bc import policy_network
 from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings live in config.py)
+    CONTROL_METHODS,
     DISCRIMINATOR_METHODS,
     METHODS,
     PACKAGE_ROOT,
@@ -106,7 +107,8 @@ def make_learner(config: TrainConfig, generator: torch.Generator, reward_source:
     obs, _ = env.reset(seed=config.seed * 10_000)
     model = policy_network(config)
     if reward_source is None:
-        reward_source = make_reward_source(config, load_training_demos(config), generator)
+        demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
+        reward_source = make_reward_source(config, demos, generator)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
     normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else None
     return Learner(config, env, obs, model, optimizer, reward_source, normalizer, generator)
@@ -141,7 +143,7 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     if not config.reward_update_first:
         source_logs = source.update(rollout)
     episodes = int(rollout.dones.sum())
-    learner.recent_episodes.extend(rollout.terminated[rollout.dones].tolist())  # time-major: as they ended
+    learner.recent_episodes.extend(rollout.success[rollout.dones].tolist())  # time-major: as they ended
     recent = learner.recent_episodes
     return {
         **({"train_goal_completion": float(np.mean(recent))} if recent else {}),
@@ -219,7 +221,8 @@ def load_trained(run_dir: str | os.PathLike) -> TrainResult:
     checkpoint = load_checkpoint(directory)  # first: a clear error for an unfinished run
     config = config_from_json(json.loads((directory / "config.json").read_text()))
     if config.method in PPO_METHODS:
-        source = make_reward_source(config, load_training_demos(config), torch.Generator().manual_seed(config.seed))
+        demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
+        source = make_reward_source(config, demos, torch.Generator().manual_seed(config.seed))
         source.load_state_dict(checkpoint.get("reward_source", {}))
     elif config.method in ("bc", "bco"):
         source = RewardSource()

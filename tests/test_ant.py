@@ -11,11 +11,15 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+import torch
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 from goalprox_tutorial import make_env, make_single_env, rendering
+from goalprox_tutorial.baselines.oracle import TaskReward
 from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.ppo import ActorCritic
+from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.tasks import ant, get_task
 
 
@@ -111,7 +115,7 @@ def test_the_reward_is_the_authors_reaching_reward():
     _, reward, *_ = env.step(actions)
     distance = np.linalg.norm(env.goal - env.qpos[:, :2], axis=1)
     expected = 1 - distance / 5 - 0.005 * np.array([0.0, 8 * 0.25, 8.0])
-    np.testing.assert_allclose(reward, expected, rtol=1e-5)
+    np.testing.assert_allclose(reward, expected, atol=1e-6)  # from the float32 state
 
 
 def test_batch_equals_single_envs_step_for_step():
@@ -200,3 +204,28 @@ def test_the_settings_are_tables_2_and_3():
     assert proximity.agent_buffer_size == 16_000 and proximity.uncertainty_coef == 0.01
     assert config.policy.normalize_obs and config.ppo.entropy_coef == 0.001
     assert config.demos_path().name == "ant_reach_noise0.0" and config.env_params(evaluation=True)["noise"] == 0.05
+
+
+def test_a_rollout_counts_an_episode_that_reached_its_goal_as_a_success():
+    """ANT episodes go on after the goal: the rollout's success (and so the last-100-episodes
+    goal completion of training) is the task's, not ``terminated``."""
+    env = ant.AntReachVecEnv(2, max_steps=3, seed=0)
+    env.goal[0] = env.qpos[0, :2]  # copy 0's goal under its torso
+    torch.manual_seed(0)
+    model = ActorCritic(ant.STATE_SHAPE, get_task("ant_reach").action_space, normalize_obs=True)
+    rollout, _ = collect_rollout(env, model, env.observe(), 3)
+    assert not rollout.terminated.any() and rollout.truncated[2].all()
+    assert rollout.success[2].tolist() == [True, False]
+
+
+def test_task_reward_recomputes_the_environments_reward_from_a_rollout():
+    torch.manual_seed(0)
+    model = ActorCritic(ant.STATE_SHAPE, get_task("ant_reach").action_space, normalize_obs=True)
+    env = ant.AntReachVecEnv(3, max_steps=4, seed=7)
+    rollout, _ = collect_rollout(env, model, env.observe(), 6)  # through an autoreset
+    replay = ant.AntReachVecEnv(3, max_steps=4, seed=7)
+    expected = np.stack([replay.step(action.numpy())[1] for action in rollout.actions])
+    rewards, _ = TaskReward("ant_reach").rewards(rollout)
+    np.testing.assert_allclose(rewards.numpy(), expected, atol=1e-6)
+    with pytest.raises(ValueError, match="task-reward needs a task with a reward of its own"):
+        TaskReward("navigation")

@@ -81,6 +81,7 @@ def test_next_states_are_the_true_next_states_of_the_same_env(navigation_demos_2
         final_index=torch.tensor([[1, 1]]),
         last_states=torch.tensor([[3.0], [13.0]]),
         after_goal=torch.zeros(3, 2, dtype=torch.bool),
+        success=torch.zeros(3, 2, dtype=torch.bool),
     )
     np.testing.assert_array_equal(rollout.next_states()[..., 0], [[1.0, 11.0], [2.0, 99.0], [3.0, 13.0]])
     np.testing.assert_array_equal(rollout.next_states()[..., 0], evaluate_states(lambda s: s[:, 0], rollout)[1])
@@ -121,6 +122,7 @@ def points_rollout(points: torch.Tensor) -> Rollout:
         final_index=torch.zeros(0, 2, dtype=torch.long),
         last_states=points[-1],
         after_goal=torch.zeros(steps, envs, dtype=torch.bool),
+        success=torch.zeros(steps, envs, dtype=torch.bool),
     )
 
 

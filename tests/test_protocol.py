@@ -53,6 +53,7 @@ def _rollout(dones, states=None):
         final_index=index,
         last_states=states[-1],
         after_goal=torch.zeros_like(dones),
+        success=dones,
     )
 
 

@@ -36,6 +36,7 @@ def test_evaluate_states_uses_the_true_next_state():
         final_index=torch.tensor([[1, 1]]),
         last_states=torch.tensor([[3.0], [13.0]]),
         after_goal=torch.zeros(3, 2, dtype=torch.bool),
+        success=torch.zeros(3, 2, dtype=torch.bool),
     )
     now, following = evaluate_states(lambda s: s[:, 0], rollout, chunk=2)
     np.testing.assert_array_equal(now, states[..., 0])

@@ -1,4 +1,6 @@
-"""The bfs-oracle control: PPO on a perfect dense reward, the ceiling for any learned reward."""
+"""Rewards that are not learned: the bfs-oracle control (PPO on a perfect dense reward, the
+ceiling for any learned reward on NAVIGATION) and a task's own reward (``task-reward``: how the
+ANT REACH expert is trained)."""
 
 from __future__ import annotations
 
@@ -6,6 +8,10 @@ import torch
 
 from goalprox_tutorial.experts import distances_from_states
 from goalprox_tutorial.rollouts import RewardSource, Rollout, evaluate_states
+from goalprox_tutorial.tasks import ant
+
+# tasks with a dense reward of their own: (next states, actions) -> rewards, as numpy arrays
+TASK_REWARDS = {"ant_reach": ant.reaching_reward}
 
 
 class BFSOracleReward(RewardSource):
@@ -17,3 +23,20 @@ class BFSOracleReward(RewardSource):
         distance = lambda states: torch.as_tensor(distances_from_states(states.numpy())).float()  # noqa: E731
         now, following = evaluate_states(distance, rollout)
         return (now - following) / 10.0, {}
+
+
+class TaskReward(RewardSource):
+    """The task's own dense reward (``TASK_REWARDS``) of each transition, from the true next
+    state and the action: the environment's reward, recomputed from the rollout. Not an imitation
+    method: PPO on it trains an expert (ANT REACH's, ``data/experts/``)."""
+
+    def __init__(self, task: str) -> None:
+        if task not in TASK_REWARDS:
+            raise ValueError(
+                f"task-reward needs a task with a reward of its own, one of {list(TASK_REWARDS)}; got {task!r}"
+            )
+        self.reward = TASK_REWARDS[task]
+
+    def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
+        rewards = self.reward(rollout.next_states().numpy(), rollout.actions.numpy())
+        return torch.as_tensor(rewards, dtype=torch.float32), {}

@@ -154,6 +154,13 @@ def contact_forces_after_step(qpos: np.ndarray, qvel: np.ndarray, action: np.nda
     return after_step, data.cfrc_ext.copy()
 
 
+def reaching_reward(next_states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """The authors' reward (module docstring) of actions (..., 8) that led to states (..., 132):
+    ``1 - d / 5 - 0.005 |clip(a)|^2``, d the torso's distance to the goal after the step."""
+    distance = np.linalg.norm(next_states[..., -2:], axis=-1)
+    return 1.0 - distance / GOAL_DISTANCE - CONTROL_COST * np.square(np.clip(actions, -1.0, 1.0)).sum(axis=-1)
+
+
 def _observation_space() -> gym.spaces.Box:
     return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
 
@@ -212,12 +219,10 @@ class AntReachVecEnv(BatchedTaskEnv):
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         """Apply torques ``actions`` (num_envs, 8) in [-1, 1] (clipped); the reward is the authors'."""
-        actions = np.clip(actions, -1.0, 1.0)
         self.qpos, self.qvel = step_physics(self.qpos, self.qvel, actions)
-        distance = np.linalg.norm(self.goal - self.torso_xy, axis=1)
-        at_goal = distance < SUCCESS_DISTANCE
+        at_goal = np.linalg.norm(self.goal - self.torso_xy, axis=1) < SUCCESS_DISTANCE
         self.found_goal |= at_goal
-        reward = 1.0 - distance / GOAL_DISTANCE - CONTROL_COST * np.square(actions).sum(axis=1)
+        reward = reaching_reward(self.observe(), actions)
         terminated = np.zeros(self.num_envs, dtype=bool)
         return reward.astype(np.float32), terminated, {"success": self.found_goal.copy(), "at_goal": at_goal}
 
