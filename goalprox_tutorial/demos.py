@@ -34,9 +34,11 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+import torch
 
 from goalprox_tutorial.artifacts import atomic_write, versions
 from goalprox_tutorial.checks import check_int
+from goalprox_tutorial.config import PACKAGE_ROOT
 from goalprox_tutorial.experts import (
     bfs_expert_actions,
     fetch_pick_expert_actions,
@@ -47,6 +49,7 @@ from goalprox_tutorial.experts import (
 from goalprox_tutorial.tasks import get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
+ANT_EXPERT = PACKAGE_ROOT / "data" / "experts" / "ant_reach"  # a finished task-reward run (README: the experts)
 ARRAYS_FILE = "demos.npz"
 METADATA_FILE = "metadata.json"
 _REQUIRED_METADATA = ("task", "params", "state_shape", "num_demos", "sha256")
@@ -129,7 +132,30 @@ def _expert(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray], np.n
         return fetch_push_expert_actions, {"expert": "scripted_push_from_behind"}
     if task == "fetch_pick":
         return fetch_pick_expert_actions, {"expert": "scripted_grasp_and_carry"}
+    if task == "ant_reach":
+        return trained_expert(ANT_EXPERT)
     raise ValueError(f"no expert for task {task!r}")
+
+
+def trained_expert(run_dir: Path) -> tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
+    """The deterministic policy of a finished training run (ANT REACH's expert: PPO on the task's
+    reward, ``--method task-reward``) as an expert, and its description for the metadata."""
+    from goalprox_tutorial.training import load_trained  # training imports this module
+
+    if not (run_dir / "final.json").is_file():
+        raise FileNotFoundError(
+            f"no trained expert at {run_dir} (final.json missing); train one with python -m goalprox_tutorial "
+            f"train --task ant_reach --method task-reward --noise 0 --out {run_dir} (README: the experts)"
+        )
+    model = load_trained(run_dir).model
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            actions, _ = model.act(torch.as_tensor(obs), deterministic=True)
+        return actions.numpy()
+
+    final = json.loads((run_dir / "final.json").read_text())
+    return act, {"expert": "ppo_on_the_task_reward", "expert_commit": final.get("commit"), "expert_run": run_dir.name}
 
 
 def _first_episodes(

@@ -15,12 +15,13 @@ import torch
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
-from goalprox_tutorial import make_env, make_single_env, rendering
+from goalprox_tutorial import demos, make_env, make_single_env, rendering
 from goalprox_tutorial.baselines.oracle import TaskReward
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.ppo import ActorCritic
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.tasks import ant, get_task
+from goalprox_tutorial.training import train
 
 
 def test_the_model_is_gymnasiums_ant_with_the_authors_settings():
@@ -229,3 +230,25 @@ def test_task_reward_recomputes_the_environments_reward_from_a_rollout():
     np.testing.assert_allclose(rewards.numpy(), expected, atol=1e-6)
     with pytest.raises(ValueError, match="task-reward needs a task with a reward of its own"):
         TaskReward("navigation")
+
+
+def test_demonstration_episodes_end_at_the_goal():
+    env = ant.AntReachVecEnv(2, seed=0, terminate_on_success=True)
+    env.qpos[0, :2] = env.goal[0]
+    _, _, terminated, truncated, info = env.step(np.zeros((2, 8)))
+    assert terminated.tolist() == [True, False] and not truncated.any() and info["success"].tolist() == [True, False]
+    assert get_task("ant_reach").demo_params == {"terminate_on_success": True}
+
+
+def test_the_expert_is_a_trained_run_and_its_absence_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setattr(demos, "ANT_EXPERT", tmp_path / "missing")
+    with pytest.raises(FileNotFoundError, match="train --task ant_reach --method task-reward"):
+        demos.collect_demos("ant_reach", 2, seed=0)
+    small = {"num_envs": 2, "num_steps": 50, "total_steps": 100, "eval_episodes": 2, "torch_threads": 1}
+    config = TrainConfig.for_task("ant_reach", method="task-reward", noise=0.0, **small)
+    train(config, tmp_path / "expert", progress=False)
+    act, description = demos.trained_expert(tmp_path / "expert")
+    obs = ant.AntReachVecEnv(3, seed=0).observe()
+    actions = act(obs)
+    assert actions.shape == (3, 8) and np.array_equal(actions, act(obs))  # deterministic
+    assert description["expert"] == "ppo_on_the_task_reward"

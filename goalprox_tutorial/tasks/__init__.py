@@ -115,7 +115,7 @@ TASKS: dict[str, TaskSpec] = {
         action_space=gym.spaces.Box(-1.0, 1.0, shape=ant.ACTION_SHAPE, dtype=np.float32),
         default_max_steps=ant.DEFAULT_MAX_STEPS,
         num_demos=1000,
-        demo_params={},
+        demo_params={"terminate_on_success": True},  # each demonstration ends at its goal
         knob="noise",
         settings=ant.NOISE_LEVELS,
         check_setting=ant.validate_noise,

@@ -26,9 +26,11 @@ Episode (the authors' ``reset_model``): the ant starts from the model's ``init_q
 up, legs spread), with uniform noise in [-noise, noise] on every entry of ``qpos`` and in
 [-0.005, 0.005] on every velocity; the goal lies ``GOAL_DISTANCE`` = 5 m from the origin at an angle
 uniform in [0, pi] (ahead of the ant or to its sides). The episode lasts ``max_steps`` = 50 steps
-(5 s) and never ends early; it is a success once the torso has been within ``SUCCESS_DISTANCE`` =
-0.5 m of the goal (the authors' ``found_goal``, counted once reached): ``info["at_goal"]`` is the
-current step's, ``info["success"]`` stays True for the rest of the episode.
+(5 s) and never ends early (``terminate_on_success=False``, the authors' code); it is a success once
+the torso has been within ``SUCCESS_DISTANCE`` = 0.5 m of the goal (the authors' ``found_goal``,
+counted once reached): ``info["at_goal"]`` is the current step's, ``info["success"]`` stays True for
+the rest of the episode. Demonstrations use ``terminate_on_success=True``: each ends at its first
+success, at the goal.
 Reward (for training an expert, the authors' reaching reward): ``1 - d / 5 - 0.005 |a|^2`` (their
 contact term is 0, as the forces are).
 Generalisation knob: ``noise`` (0, 0.01, 0.03, 0.05) on the initial joints; demonstrations use 0.
@@ -180,19 +182,26 @@ class AntReachVecEnv(BatchedTaskEnv):
         num_envs: int = 1,
         noise: float = 0.0,
         max_steps: int = DEFAULT_MAX_STEPS,
+        terminate_on_success: bool = False,
         seed: int | None = None,
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
     ) -> None:
         action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
         super().__init__(num_envs, max_steps, _observation_space(), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
+        self.terminate_on_success = bool(terminate_on_success)
         if seed is not None:
             self.reset(seed=seed)
 
     @property
     def params(self) -> dict[str, Any]:
         """The parameters that define this task, as stored with demonstrations."""
-        return {"noise": self.noise, "max_steps": self.max_steps, "success_distance": SUCCESS_DISTANCE}
+        return {
+            "noise": self.noise,
+            "max_steps": self.max_steps,
+            "terminate_on_success": self.terminate_on_success,
+            "success_distance": SUCCESS_DISTANCE,
+        }
 
     def _allocate(self) -> None:
         self.qpos = np.zeros((self.num_envs, NQ))
@@ -223,7 +232,7 @@ class AntReachVecEnv(BatchedTaskEnv):
         at_goal = np.linalg.norm(self.goal - self.torso_xy, axis=1) < SUCCESS_DISTANCE
         self.found_goal |= at_goal
         reward = reaching_reward(self.observe(), actions)
-        terminated = np.zeros(self.num_envs, dtype=bool)
+        terminated = at_goal if self.terminate_on_success else np.zeros(self.num_envs, dtype=bool)
         return reward.astype(np.float32), terminated, {"success": self.found_goal.copy(), "at_goal": at_goal}
 
 
@@ -232,8 +241,15 @@ class AntReachEnv(SingleTaskEnv):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, noise: float = 0.0, max_steps: int = DEFAULT_MAX_STEPS, render_mode: str | None = None) -> None:
-        super().__init__(AntReachVecEnv(1, noise, max_steps, autoreset_mode=AutoresetMode.DISABLED), render_mode)
+    def __init__(
+        self,
+        noise: float = 0.0,
+        max_steps: int = DEFAULT_MAX_STEPS,
+        terminate_on_success: bool = False,
+        render_mode: str | None = None,
+    ) -> None:
+        batch = AntReachVecEnv(1, noise, max_steps, terminate_on_success, autoreset_mode=AutoresetMode.DISABLED)
+        super().__init__(batch, render_mode)
 
     def _render(self) -> np.ndarray:
         return render_frames(self._batch.qpos[:1], self._batch.qvel[:1])[0]
