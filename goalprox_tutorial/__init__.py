@@ -4,7 +4,7 @@ Lee, Szot, Sun, Lim, "Generalizable Imitation Learning from Observation via Infe
 Proximity", NeurIPS 2021. The notebooks in ``notebooks/`` teach it; this package holds the
 reference implementation they check against:
 
-- ``tasks``       environments (``make_env``): NAVIGATION, MAZE2D, FETCH PUSH/PICK, ANT REACH (nb 01)
+- ``tasks``       environments (``make_env``): NAVIGATION, MAZE2D, FETCH PUSH/PICK, ANT, HAND (nb 01)
 - ``experts``     BFS, the maze planner, the scripted Fetch experts                 (notebook 01)
 - ``demos``       observation-only demonstrations: collect, save, load               (notebook 01)
 - ``rendering``   frames of MuJoCo episodes, headless                                (notebook 01)

@@ -39,11 +39,18 @@ _ANT: dict[str, Any] = {
     "num_steps": 500,
     "proximity": {**_CONTINUOUS["proximity"], "lr": 1e-4, "online_samples": 128, "agent_buffer_size": 16_000},
 }
+# HAND ROTATE: proximity lr 1e-4 (Table 3), the rest as MAZE2D's; noise 0.35 (Figure 5).
+_HAND: dict[str, Any] = {
+    **_CONTINUOUS,
+    "noise": 0.35,
+    "proximity": {**_CONTINUOUS["proximity"], "lr": 1e-4},
+}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "maze2d": {**_CONTINUOUS, "coverage": 0.5},
     "fetch_push": _FETCH,
     "fetch_pick": _FETCH,
     "ant_reach": _ANT,
+    "hand_rotate": _HAND,
 }
 # TrainConfig.for_task(task, fast=True): a few minutes on 2 CPU cores, the first 300k steps of a
 # full run (the same 5M-step learning-rate schedule), with smaller evaluations

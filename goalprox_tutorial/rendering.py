@@ -2,9 +2,10 @@
 
 Introduced in ``notebooks/01_demonstrations.ipynb``. ``episode_frames`` plays one episode of a
 task with any policy (an expert, a trained ``ActorCritic``) and draws it: NAVIGATION as the grid,
-MAZE2D, FETCH and ANT REACH with MuJoCo's renderer (``MUJOCO_GL=osmesa`` on a CPU, which the package sets when
-there is no display; Debian needs ``libosmesa6``). Because every task is seeded per episode,
-playing the expert from a demonstration's seed redraws that demonstration exactly.
+the MuJoCo tasks (MAZE2D, FETCH, ANT REACH, HAND ROTATE) with MuJoCo's renderer
+(``MUJOCO_GL=osmesa`` on a CPU, which the package sets when there is no display; Debian needs
+``libosmesa6``). Because every task is seeded per episode, playing the expert from a
+demonstration's seed redraws that demonstration exactly.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import mujoco
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from goalprox_tutorial.tasks import ant, fetch, get_task, maze2d, navigation
+from goalprox_tutorial.tasks import ant, fetch, get_task, hand, maze2d, navigation
 
 
 @functools.cache
@@ -63,8 +64,8 @@ def episode_frames(
 
 
 def _snapshot(task: str, env: Any) -> Any:
-    """What drawing one moment needs: the state for the grid and the maze, physics for FETCH and ANT."""
-    if task in fetch.VARIANTS:
+    """What drawing one moment needs: the state for the grid and the maze, physics for the others."""
+    if task in fetch.VARIANTS or task == "hand_rotate":
         return env.states[0].copy(), env.goal[0].copy()
     if task == "ant_reach":
         return env.qpos[0].copy(), env.qvel[0].copy()
@@ -79,4 +80,6 @@ def _draw(task: str, snapshots: list[Any]) -> np.ndarray:
     first, second = (np.stack(part) for part in zip(*snapshots))
     if task == "ant_reach":
         return ant.render_frames(first, second)  # qpos, qvel
+    if task == "hand_rotate":
+        return hand.render_frames(first, second)  # physics states, goal quaternions
     return fetch.render_frames(task, first, second)  # physics states, goals

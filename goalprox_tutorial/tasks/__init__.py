@@ -2,7 +2,7 @@
 
 ``make_env(name, num_envs=..., ...)`` builds the batched environment of a task,
 ``make_single_env(name, ...)`` one ``gymnasium.Env``. Tasks: ``navigation``, ``maze2d``,
-``fetch_push``, ``fetch_pick``, ``ant_reach``. ``TASKS`` lists what is registered.
+``fetch_push``, ``fetch_pick``, ``ant_reach``, ``hand_rotate``. ``TASKS`` lists what is registered.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorEnv
 
-from goalprox_tutorial.tasks import ant, fetch, maze2d, navigation
+from goalprox_tutorial.tasks import ant, fetch, hand, maze2d, navigation
 
 
 @dataclass(frozen=True)
@@ -123,6 +123,21 @@ TASKS: dict[str, TaskSpec] = {
         make_vec=ant.AntReachVecEnv,
         make_single=ant.AntReachEnv,
     ),
+    "hand_rotate": TaskSpec(
+        name="hand_rotate",
+        state_shape=hand.STATE_SHAPE,
+        state_layout=hand.STATE_LAYOUT,
+        action_space=gym.spaces.Box(-1.0, 1.0, shape=hand.ACTION_SHAPE, dtype=np.float32),
+        default_max_steps=hand.DEFAULT_MAX_STEPS,
+        num_demos=10_000,
+        demo_params={},  # success ends every episode
+        knob="noise",
+        settings=hand.NOISE_LEVELS,
+        check_setting=hand.validate_noise,
+        demo_setting=0.0,
+        make_vec=hand.HandRotateVecEnv,
+        make_single=hand.HandRotateEnv,
+    ),
 }
 
 
@@ -137,8 +152,9 @@ def get_task(name: str) -> TaskSpec:
 def make_env(name: str, num_envs: int = 1, seed: int | None = None, **params: Any) -> VectorEnv:
     """A batched environment of task ``name`` with ``num_envs`` copies.
 
-    ``params`` are the task's own (``max_steps``; ``coverage`` for NAVIGATION and MAZE2D, ``noise``
-    for FETCH and ANT REACH). With ``seed`` the copies are seeded ``seed, seed + 1, ...`` and already reset.
+    ``params`` are the task's own (``max_steps``; ``coverage`` for NAVIGATION and MAZE2D,
+    ``noise`` for FETCH, ANT REACH and HAND ROTATE). With ``seed`` the copies are seeded
+    ``seed, seed + 1, ...`` and already reset.
     """
     return get_task(name).make_vec(num_envs=num_envs, seed=seed, **params)
 

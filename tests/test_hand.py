@@ -1,0 +1,139 @@
+"""HAND ROTATE: gymnasium-robotics' block model stepped as it steps it, the 68-d state, starts and
+goals of the authors' noise knob, success within 0.1 rad ending the episode, batch == singles,
+seeding."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import gymnasium_robotics
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from goalprox_tutorial import make_env, make_single_env, rendering
+from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.tasks import get_task, hand
+
+
+def test_quaternion_helpers():
+    angles = np.array([0.3, -1.2, 2.0])
+    np.testing.assert_allclose(
+        hand.quat_mul(hand.z_rotation(angles), hand.z_rotation(-angles)), [[1, 0, 0, 0]] * 3, atol=1e-12
+    )
+    identity = np.tile([1.0, 0.0, 0.0, 0.0], (3, 1))
+    np.testing.assert_allclose(hand.rotation_error(hand.z_rotation(angles), identity), np.abs(angles), atol=1e-9)
+    x_turn = np.array([np.cos(0.25), np.sin(0.25), 0.0, 0.0])  # 0.5 rad about x: counted too
+    np.testing.assert_allclose(hand.rotation_error(x_turn, identity[0]), 0.5, atol=1e-9)
+
+
+def test_a_step_is_gymnasium_robotics_step():
+    """From the same physics state and action, gymnasium-robotics' env and ours reach the same state."""
+    gym.register_envs(gymnasium_robotics)
+    theirs = gym.make(hand.GYM_ID).unwrapped
+    theirs.reset(seed=0)
+    env = hand.HandRotateVecEnv(1, seed=0)
+    p = env.physics
+    theirs.data.qpos[:] = env.states[0, 1 : 1 + p.model.nq]
+    theirs.data.qvel[:] = env.states[0, 1 + p.model.nq : 1 + p.model.nq + p.model.nv]
+    action = np.random.default_rng(0).uniform(-1, 1, 20)
+    theirs.step(action.astype(np.float32))
+    env.step(action.astype(np.float32)[None])
+    np.testing.assert_allclose(env.states[0, 1 : 1 + p.model.nq][:31], theirs.data.qpos[:31], atol=1e-8)  # hand + block
+
+
+def test_state_layout_and_spaces():
+    env = make_env("hand_rotate", num_envs=3, seed=0)
+    obs, _ = env.reset(seed=0)
+    p = env.physics
+    assert obs.shape == (3, 68) and obs.dtype == np.float32 and len(hand.STATE_LAYOUT) == 68
+    np.testing.assert_allclose(obs[:, :24], env.states[:, p.robot_qpos], atol=1e-6)
+    np.testing.assert_allclose(obs[:, 54:61], env.states[:, p.object_qpos], atol=1e-6)
+    assert np.all(obs[:, 61:64] == 0.0)  # the goal's position is zeroed
+    np.testing.assert_allclose(obs[:, 64:], env.goal, atol=1e-6)
+    spec = get_task("hand_rotate")
+    assert spec.state_shape == (68,) and spec.num_actions == 20 and spec.num_demos == 10_000
+    assert spec.settings == (0.0, 0.25, 0.35, 0.5) and spec.demo_setting == 0.0 and spec.default_max_steps == 50
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.5])
+def test_starts_and_goals_follow_the_noise_knob(noise):
+    seeds, episodes = np.arange(3000, dtype=np.uint64), np.zeros(3000, dtype=np.uint64)
+    _, target, initial = hand.sample_starts(seeds, episodes, noise)
+    assert initial.min() >= -0.1 - noise and initial.max() <= 0.1
+    assert target.min() >= np.pi / 3 - noise and target.max() <= np.pi / 2 + noise
+    assert initial.min() < -0.1 - noise + 0.01 and target.max() > np.pi / 2 + noise - 0.01
+    env = hand.HandRotateVecEnv(200, noise=noise, seed=0)
+    error = hand.rotation_error(env.block_quat, env.goal)
+    assert np.all(error > np.pi / 3 - noise - 0.05)  # the goal is the settled block turned by the target angle
+    centre_height = env.physics.step(env.states, np.zeros((200, 20)), 1)[1][:, 2]
+    assert np.all(centre_height > hand.ON_PALM_HEIGHT)
+
+
+def test_a_start_that_falls_off_the_palm_is_drawn_again(monkeypatch):
+    seeds, episodes = np.arange(5, dtype=np.uint64), np.zeros(5, dtype=np.uint64)
+    first, _, first_angle = hand.sample_starts(seeds, episodes, 0.0, attempt=0)
+    _, _, second_angle = hand.sample_starts(seeds, episodes, 0.0, attempt=1)
+    assert not np.allclose(first_angle, second_angle)
+    monkeypatch.setattr(hand, "ON_PALM_HEIGHT", 10.0)  # nothing counts as on the palm
+    with pytest.raises(RuntimeError, match="fell off the palm in 20 draws"):
+        hand.HandRotateVecEnv(2, seed=0)
+
+
+def test_success_ends_the_episode():
+    env = hand.HandRotateVecEnv(2, seed=0)
+    env.goal[0] = env.block_quat[0]  # copy 0 already holds its goal orientation
+    obs, reward, terminated, truncated, info = env.step(np.zeros((2, 20)))
+    assert terminated.tolist() == [True, False] and info["success"].tolist() == [True, False]
+    assert reward.tolist() == [1.0, 0.0] and info["_final_obs"][0] and not truncated.any()
+
+
+def test_batch_equals_single_envs_step_for_step():
+    batch = hand.HandRotateVecEnv(3, noise=0.35, max_steps=5, seed=10)
+    singles = [hand.HandRotateVecEnv(1, noise=0.35, max_steps=5, seed=10 + i) for i in range(3)]
+    rng = np.random.default_rng(0)
+    for _ in range(7):  # through an autoreset
+        actions = rng.uniform(-1, 1, (3, 20))
+        obs, _, _, truncated, _ = batch.step(actions)
+        for i, env in enumerate(singles):
+            single_obs, _, _, single_truncated, _ = env.step(actions[i : i + 1])
+            np.testing.assert_array_equal(single_obs[0], obs[i])
+            assert single_truncated[0] == truncated[i]
+
+
+def test_same_seed_same_episodes_and_different_seeds_differ():
+    a, _ = make_env("hand_rotate", num_envs=3, noise=0.35).reset(seed=5)
+    b, _ = make_env("hand_rotate", num_envs=3, noise=0.35).reset(seed=5)
+    c, _ = make_env("hand_rotate", num_envs=3, noise=0.35).reset(seed=6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    np.testing.assert_array_equal(a[1:], c[:-1])
+
+
+def test_bad_noise_and_actions_raise():
+    with pytest.raises(ValueError, match="noise must be >= 0"):
+        hand.HandRotateVecEnv(1, noise=-0.1)
+    env = hand.HandRotateVecEnv(2, seed=0)
+    with pytest.raises(ValueError, match=r"\(2, 20\)"):
+        env.step(np.zeros((2, 8)))
+
+
+def test_check_env_passes():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(make_single_env("hand_rotate"), skip_render_check=True)
+
+
+@pytest.mark.skipif(rendering.rendering_problem() is not None, reason=str(rendering.rendering_problem()))
+def test_frames_of_an_episode_show_the_hand_and_the_goal_block():
+    frames, states, success = rendering.episode_frames("hand_rotate", lambda obs: np.zeros((1, 20)), seed=0, every=25)
+    assert frames.shape == (3, 240, 320, 3) and states.shape == (51, 68) and not success
+    assert frames.std(axis=(1, 2, 3)).min() > 10  # more than the background
+
+
+def test_the_settings_are_tables_2_and_3():
+    config = TrainConfig.for_task("hand_rotate")
+    assert config.noise == 0.35 and config.proximity.lr == 1e-4 and config.proximity.online_samples == 4096
+    assert config.proximity.batch_size == 128 and config.policy.normalize_obs
+    assert config.demos_path().name == "hand_rotate_noise0.0"
