@@ -40,6 +40,7 @@ from goalprox_tutorial.artifacts import atomic_write, versions
 from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.config import PACKAGE_ROOT
 from goalprox_tutorial.experts import (
+    HandGait,
     bfs_expert_actions,
     fetch_pick_expert_actions,
     fetch_push_expert_actions,
@@ -50,6 +51,8 @@ from goalprox_tutorial.tasks import get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
 ANT_EXPERT = PACKAGE_ROOT / "data" / "experts" / "ant_reach"  # a finished task-reward run (README: the experts)
+HAND_EXPERT = PACKAGE_ROOT / "data" / "experts" / "hand_rotate"  # GAIT_FILE of `python -m goalprox_tutorial hand-gait`
+GAIT_FILE = "gait.json"
 ARRAYS_FILE = "demos.npz"
 METADATA_FILE = "metadata.json"
 _REQUIRED_METADATA = ("task", "params", "state_shape", "num_demos", "sha256")
@@ -134,6 +137,14 @@ def _expert(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray], np.n
         return fetch_pick_expert_actions, {"expert": "scripted_grasp_and_carry"}
     if task == "ant_reach":
         return trained_expert(ANT_EXPERT)
+    if task == "hand_rotate":
+        path = HAND_EXPERT / GAIT_FILE
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"no HAND ROTATE gait at {path}; search one with python -m goalprox_tutorial hand-gait"
+            )
+        record = json.loads(path.read_text())
+        return HandGait(np.array(record["params"])), {"expert": record["expert"], "expert_commit": record.get("commit")}
     raise ValueError(f"no expert for task {task!r}")
 
 

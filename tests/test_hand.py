@@ -4,6 +4,7 @@ seeding."""
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import gymnasium as gym
@@ -12,7 +13,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from goalprox_tutorial import make_env, make_single_env, rendering
+from goalprox_tutorial import demos, experts, make_env, make_single_env, rendering
+from goalprox_tutorial.__main__ import main
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.tasks import get_task, hand
 
@@ -137,3 +139,37 @@ def test_the_settings_are_tables_2_and_3():
     assert config.noise == 0.35 and config.proximity.lr == 1e-4 and config.proximity.online_samples == 4096
     assert config.proximity.batch_size == 128 and config.policy.normalize_obs
     assert config.demos_path().name == "hand_rotate_noise0.0"
+
+
+def test_a_gait_is_a_bounded_periodic_action_sequence():
+    params = np.random.default_rng(0).normal(size=(3, experts.GAIT_PARAMS))
+    actions = np.stack([experts.hand_gait_actions(params, t) for t in range(30)])
+    assert actions.shape == (30, 3, 20) and np.abs(actions).max() <= 1.0
+    params[:, -1] = -50.0  # the shortest period, 4 steps
+    np.testing.assert_allclose(experts.hand_gait_actions(params, 1), experts.hand_gait_actions(params, 5), atol=1e-9)
+    gait = experts.HandGait(params[0])
+    first, second = gait(np.zeros((5, 68))), gait(np.zeros((5, 68)))
+    np.testing.assert_allclose(first, np.repeat(experts.hand_gait_actions(params[0], 0), 5, axis=0))
+    assert not np.allclose(first, second)  # it counts the steps
+    with pytest.raises(ValueError, match="a hand gait has 61 parameters"):
+        experts.HandGait(np.zeros(60))
+
+
+def test_the_gait_search_is_seeded_and_the_cli_records_it(tmp_path):
+    small = dict(generations=2, population=6, elites=2, episodes=2, seed=3)
+    a, b = experts.search_hand_gait(**small), experts.search_hand_gait(**small)
+    np.testing.assert_array_equal(a.params, b.params)
+    assert [row["generation"] for row in a.history] == [0, 1]
+    out = tmp_path / "gait"
+    flags = "--generations 2 --population 6 --elites 2 --episodes 2 --seed 3 --check-episodes 3"
+    main(["hand-gait", *flags.split(), "--out", str(out)])
+    record = json.loads((out / "gait.json").read_text())
+    np.testing.assert_array_equal(record["params"], a.params)
+    assert set(record["success_fresh_episodes"]) == {"0.0", "0.25", "0.35", "0.5"}
+    assert record["command"].startswith("python -m goalprox_tutorial hand-gait") and "commit" in record
+
+
+def test_demonstrations_need_the_committed_gait(tmp_path, monkeypatch):
+    monkeypatch.setattr(demos, "HAND_EXPERT", tmp_path)
+    with pytest.raises(FileNotFoundError, match="search one with python -m goalprox_tutorial hand-gait"):
+        demos.collect_demos("hand_rotate", 2, seed=0)
