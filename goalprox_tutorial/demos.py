@@ -119,9 +119,10 @@ class Demonstrations:
 MAZE_EXPERT_NOISE = 0.5  # std of the Gaussian action noise of the MAZE2D expert (authors' code)
 
 
-def _expert(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
-    """The expert of ``task`` for the freshly reset batch ``env``: a function obs -> actions for
-    every copy, and its description for the metadata."""
+def expert_policy(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
+    """The expert of ``task`` for the freshly reset batch ``env`` (only NAVIGATION's reads it: the
+    layouts; the others take None): a function obs -> actions for every copy, and its description
+    for the metadata."""
     rng = np.random.default_rng(seed)
     if task == "navigation":
         distances = shortest_distances(env.walls, env.goal)  # the first episodes' layouts
@@ -230,7 +231,7 @@ def collect_demos(
     played = 0
     while len(kept_obs) < num_demos:
         obs, _ = env.reset(seed=seed + played)
-        act, expert = _expert(task, env, seed + played)
+        act, expert = expert_policy(task, env, seed + played)
         observations, actions, succeeded = _first_episodes(env, act, obs)
         if task == "navigation" and not succeeded.all():
             raise RuntimeError("the expert failed to reach a goal within the time limit")
