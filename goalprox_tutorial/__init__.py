@@ -12,7 +12,7 @@ reference implementation they check against:
 - ``ppo``, ``rollouts``, ``training``  PPO, rollouts, Algorithm 1 (``training.train``) (notebook 03)
 - ``config``      every setting (``TrainConfig``, Tables 2-3, presets)
 - ``baselines``   GAIfO-s, GAIfO, GAIL, BC, BCO, SQIL, GoalGAIL                       (notebook 03b)
-- ``runs``, ``experiments``, ``sweeps``  run files, the results layout, sweeps
+- ``runs``, ``resume``, ``experiments``, ``sweeps``  run files and resuming them, the results layout, sweeps
 - ``plotting``, ``widgets``  figures and an interactive demonstration browser
 - ``exercises``, ``modes``  the notebooks' exercise checks and solutions, their fast/load/full modes
 
@@ -49,6 +49,7 @@ SUBMODULES = (
     "ppo",
     "proximity",
     "rendering",
+    "resume",
     "rollouts",
     "runs",
     "sweeps",

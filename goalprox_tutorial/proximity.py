@@ -195,6 +195,8 @@ class GoalProximityReward(RewardSource):
     the ball first reached it stay out of the buffer (``cut_agent_at_goal``).
     """
 
+    RESUME_CONSTANT = ("expert_states", "expert_labels", "pair_starts")  # from the demonstrations
+
     def __init__(
         self,
         demos: Demonstrations,

@@ -10,7 +10,8 @@ A sweep can be stopped and trusted:
   sweeps over one results root never run the same run twice; a lock whose process is dead is
   taken over;
 - **resume**: a run is finished only when its ``final.json`` belongs to its ``config.json``
-  (``run_is_finished``), so a rerun skips exactly what is done;
+  (``run_is_finished``), so a rerun skips exactly what is done, and an interrupted PPO-method run
+  goes on from its last evaluation (``resume.py``);
 - **progress**: a line per run start and end, and every ``progress_every`` seconds the running
   runs' latest step and goal completion.
 

@@ -43,6 +43,7 @@ from goalprox_tutorial.experiments import config_from_json, read_metrics
 from goalprox_tutorial.methods import make_reward_source, train_without_ppo  # noqa: F401 (re-exported)
 from goalprox_tutorial.ppo import ActorCritic, RunningMeanStd, compute_gae, ppo_update
 from goalprox_tutorial.proximity import GoalProximityReward  # noqa: F401 (re-exported)
+from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import (  # noqa: F401  (re-exported for the notebooks)
     FinishedEpisodes,
     RewardSource,
@@ -183,20 +184,26 @@ def train(
         return train_without_ppo(config, out_dir, progress, on_evaluation, command)
     run = start_run(config, out_dir, command, on_evaluation)
     learner = make_learner(config, run.generator, reward_source)
+    resumable = reward_source is None  # a reward source of one's own may hold state resume.py cannot see
 
     steps_per_update = config.num_envs * config.num_steps
     num_updates = config.total_steps // steps_per_update
-    with run.autocast:
-        pretrain_logs = learner.reward_source.pretrain()
-    run.evaluate(learner.model, 0, pretrain_logs)
+    done = resume_point(run, learner) if resumable else 0  # an interrupted run goes on where it stopped
+    if not done and not run.metrics:
+        with run.autocast:
+            pretrain_logs = learner.reward_source.pretrain()
+        run.evaluate(learner.model, 0, pretrain_logs)
+        if resumable:
+            save_point(run, learner, 0)
     bar = tqdm(
         total=num_updates * steps_per_update,
+        initial=done * steps_per_update,
         desc=f"{config.method} {config.task}",
         unit="step",
         unit_scale=True,
         disable=not progress,
     )
-    for update in range(1, num_updates + 1):
+    for update in range(done + 1, num_updates + 1):
         if config.ppo.anneal_lr:  # linear decay over lr_schedule_steps (the paper's 5M by default)
             progress_fraction = (update - 1) * steps_per_update / (config.lr_schedule_steps or config.total_steps)
             learner.optimizer.param_groups[0]["lr"] = config.ppo.learning_rate * max(1.0 - progress_fraction, 0.0)
@@ -206,11 +213,15 @@ def train(
         if update % config.eval_interval == 0 or update == num_updates:
             stop = run.evaluate(learner.model, update * steps_per_update, logs)
             bar.set_postfix(goal_completion=f"{run.metrics[-1]['goal_completion']:.2f}")
+            if resumable and not stop and update < num_updates:
+                save_point(run, learner, update)
             if stop:
                 break
     bar.close()
     source = learner.reward_source
-    return run.finish(learner.model, {"reward_source": source.state_dict()}, source)
+    result = run.finish(learner.model, {"reward_source": source.state_dict()}, source)
+    remove_resume_state(run.out)
+    return result
 
 
 def load_trained(run_dir: str | os.PathLike) -> TrainResult:

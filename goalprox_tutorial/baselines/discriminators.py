@@ -90,6 +90,8 @@ def spectral_normalize(network: nn.Module) -> nn.Module:
 class DiscriminatorReward(RewardSource):
     """D of GAIfO-s, GAIfO or GAIL (``method``) and the reward log D - log(1 - D)."""
 
+    RESUME_CONSTANT = ("expert_inputs",)  # from the demonstrations (resume.py)
+
     def __init__(
         self,
         demos: Demonstrations,
