@@ -148,7 +148,7 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     recent = learner.recent_episodes
     return {
         **({"train_goal_completion": float(np.mean(recent))} if recent else {}),
-        "train/success_rate": float(rollout.terminated.sum()) / max(episodes, 1),
+        "train/success_rate": float(rollout.success[rollout.dones].sum()) / max(episodes, 1),
         "train/episodes": episodes,
         "reward/raw_mean": raw_rewards.mean().item(),
         **reward_logs,
