@@ -1,6 +1,7 @@
 """Resuming an interrupted run where it stopped, to the same numbers as a run that was never stopped.
 
-``train`` writes ``resume.pt`` (atomically) after every evaluation: the update it reached, the
+``train`` writes ``resume.pt`` (atomically) after every evaluation (so do GoalGAIL's and the
+continuous SQIL's trainers): the update it reached, the
 metric rows, the wall time so far, torch's global random state, and the learning state of the
 learner -- the batched environments and the observation to continue from, the policy and its
 optimiser, the reward source (networks, optimisers, agent-state buffers, random generators) and
@@ -92,7 +93,12 @@ def rebuilt(state: Any, current: Any) -> Any:
         current.set_state(state["generator"])
         return current
     if "tensor" in state:
-        return state["tensor"]
+        saved = state["tensor"]
+        if isinstance(current, torch.Tensor) and current.shape == saved.shape and current.dtype == saved.dtype:
+            with torch.no_grad():  # in place: a tensor an optimiser holds (SAC's log alpha) stays that tensor
+                current.copy_(saved)
+            return current
+        return saved
     if "ndarray" in state:
         return state["ndarray"].numpy().view(np.dtype(state["dtype"])).reshape(state["shape"]).copy()
     if "value" in state:
@@ -133,8 +139,9 @@ def load_resume_state(directory: Path) -> dict[str, Any] | None:
 
 
 def save_point(run: Any, learner: Any, update: int) -> None:
-    """After the evaluation of ``update``: write what resuming ``run`` (``runs.Run``) with
-    ``learner`` (``training.Learner``) from the next update needs."""
+    """After the evaluation of ``update`` (a policy update, or a batched step of the trainers
+    without PPO): write what resuming ``run`` (``runs.Run``) with ``learner`` (``training.Learner``,
+    or a dict of a trainer's parts) from the next one needs."""
     if run.out is None:
         return
     state = {
@@ -166,7 +173,9 @@ def resume_point(run: Any, learner: Any) -> int:
     run.started["restarts"] = [*run.started.get("restarts", []), restarted]
     run.metrics[:] = rebuilt(state["metrics"], [])
     run.start_time -= state["wall_time_s"]  # wall time goes on from where it stopped
-    rebuilt(state["learner"], learner)
+    restored = rebuilt(state["learner"], learner)
+    if isinstance(learner, dict):  # a trainer's named parts: the ones not loaded in place are replaced
+        learner.update(restored)
     torch.set_rng_state(state["torch_rng"])
     return int(state["update"])
 

@@ -101,3 +101,31 @@ def test_capture_and_rebuild_keep_shared_objects_shared():
     assert restored["a"] is restored["b"] is first and torch.equal(first.returns, torch.zeros(2, dtype=torch.float64))
     assert torch.equal(generator.get_state(), torch.Generator().manual_seed(3).get_state())
     assert list(restored["d"]) == [1, 2] and restored["d"].maxlen == 5
+
+
+@pytest.mark.parametrize("method", ["goalgail", "sqil"])
+def test_goalgail_and_continuous_sqil_resume_too(tmp_path, method):
+    small = {
+        "num_envs": 4,
+        "num_steps": 50,
+        "eval_interval": 2,
+        "eval_episodes": 4,
+        "torch_threads": 1,
+        "max_steps": 50,
+    }
+    own = {"goalgail": {"random_steps": 200, "batch_size": 16, "discriminator_batch": 16}, "sqil": {"batch_size": 16}}
+    config = training.TrainConfig.for_task("maze2d", method=method, total_steps=2000, **small, **{method: own[method]})
+    every = config.eval_interval * config.num_envs * config.num_steps
+    training.train(config, tmp_path / "straight", progress=False)
+    with pytest.raises(Interrupted):
+        training.train(config, tmp_path / "resumed", progress=False, on_evaluation=interrupt_at(2 * every))
+    training.train(config, tmp_path / "resumed", progress=False)
+    rows_a, rows_b = read_metrics(tmp_path / "straight"), read_metrics(tmp_path / "resumed")
+    assert [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows_a] == [
+        {k: v for k, v in r.items() if k != "wall_time_s"} for r in rows_b
+    ]
+    policy_a = torch.load(tmp_path / "straight" / "checkpoint.pt", weights_only=True)["policy"]
+    policy_b = torch.load(tmp_path / "resumed" / "checkpoint.pt", weights_only=True)["policy"]
+    assert all(torch.equal(policy_a[k], policy_b[k]) for k in policy_a)
+    final = json.loads((tmp_path / "resumed" / "final.json").read_text())
+    assert [r["env_steps"] for r in final["restarts"]] == [every]

@@ -7,6 +7,7 @@ BC, BCO and SQIL do not go through ``training.train``'s loop, but they use its r
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -16,6 +17,7 @@ from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.evaluation import Policy
 from goalprox_tutorial.networks import EnsembleMLP, GridEncoder
+from goalprox_tutorial.resume import save_point
 from goalprox_tutorial.rollouts import RingBuffer, Rollout
 from goalprox_tutorial.runs import Run
 
@@ -144,13 +146,24 @@ class StepLogs:
         return logs
 
 
-def evaluate_if_due(run: Run, model: Policy, config: TrainConfig, step: int, logs: StepLogs) -> bool:
+def evaluate_if_due(
+    run: Run,
+    model: Policy,
+    config: TrainConfig,
+    step: int,
+    logs: StepLogs,
+    parts: Callable[[], dict[str, Any]] | None = None,
+) -> bool:
     """After batched step ``step`` (of ``num_envs`` environment steps each): evaluate when the run
     crossed a multiple of ``eval_interval * num_envs * num_steps`` environment steps (as the PPO
-    methods) or took its last step. Returns True to stop (``on_evaluation`` asked to)."""
+    methods) or took its last step, then save the trainer's ``parts()`` to resume from
+    (``resume.save_point``). Returns True to stop (``on_evaluation`` asked to)."""
     every = config.eval_interval * config.num_envs * config.num_steps
     env_steps = step * config.num_envs
     last = step == config.total_steps // config.num_envs
     if env_steps // every > (env_steps - config.num_envs) // every or last:
-        return run.evaluate(model, env_steps, logs.flush())
+        stop = run.evaluate(model, env_steps, logs.flush())
+        if parts is not None and not stop and not last:
+            save_point(run, parts(), step)
+        return stop
     return False

@@ -39,7 +39,7 @@ from __future__ import annotations
 import copy
 import os
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -49,6 +49,7 @@ from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import StepLogs, evaluate_if_due, expert_transitions
 from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
@@ -291,17 +292,31 @@ def train_goalgail(
         }
 
     batched_steps = config.total_steps // config.num_envs
-    run.evaluate(actor, 0, {})
     logs = StepLogs()
     credit = {"policy": 0.0, "discriminator": 0.0}  # updates owed, at the rates per environment step
+
+    def parts() -> dict[str, Any]:  # what resuming needs (resume.py), in a fixed order
+        networks = {"actor": actor, "critic": critic, "target_actor": target_actor, "target_critic": target_critic}
+        optimizers = {"actor_optimizer": actor_optimizer, "critic_optimizer": critic_optimizer}
+        learning = {"discriminator": discriminator, "disc_optimizer": disc_optimizer, "explorer": explorer}
+        buffers = {"replay": replay, "staged": staged, "lengths": lengths, "credit": credit, "logs": logs}
+        return {"env": env, "obs": obs, **networks, **optimizers, **learning, **buffers, "generator": run.generator}
+
+    resumed = parts()
+    done = resume_point(run, resumed)
+    obs, lengths, credit = resumed["obs"], resumed["lengths"], resumed["credit"]
+    if not run.metrics:
+        run.evaluate(actor, 0, {})
+        save_point(run, parts(), 0)
     bar = tqdm(
         total=batched_steps * config.num_envs,
+        initial=done * config.num_envs,
         desc=f"goalgail {config.task}",
         unit="step",
         unit_scale=True,
         disable=not progress,
     )
-    for step in range(1, batched_steps + 1):
+    for step in range(done + 1, batched_steps + 1):
         with run.autocast:
             rollout, obs = collect_rollout(env, explorer, obs, 1)  # one step of every environment
             slots = copies * config.max_steps + lengths  # copy n's steps live in [n * max_steps, (n + 1) * max_steps)
@@ -329,7 +344,9 @@ def train_goalgail(
                         credit[name] -= 1
                         logs.add(update())
         bar.update(config.num_envs)
-        if evaluate_if_due(run, actor, config, step, logs):
+        if evaluate_if_due(run, actor, config, step, logs, parts):
             break
     bar.close()
-    return run.finish(actor, {"critic": critic.state_dict(), "discriminator": discriminator.state_dict()})
+    result = run.finish(actor, {"critic": critic.state_dict(), "discriminator": discriminator.state_dict()})
+    remove_resume_state(run.out)
+    return result

@@ -28,7 +28,7 @@ from __future__ import annotations
 import copy
 import math
 import os
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -44,6 +44,7 @@ from goalprox_tutorial.baselines.common import (
     expert_transitions,
 )
 from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
@@ -200,16 +201,26 @@ def train_sqil_continuous(
 
     batched_steps = config.total_steps // config.num_envs
     half = config.sqil.batch_size // 2
-    run.evaluate(sac.actor, 0, {})
     logs = StepLogs()
+
+    def parts() -> dict[str, Any]:  # what resuming needs (resume.py); the expert buffer is the demos'
+        return {"env": env, "obs": obs, "sac": sac, "agent": agent, "logs": logs, "generator": run.generator}
+
+    resumed = parts()
+    done = resume_point(run, resumed)
+    obs = resumed["obs"]
+    if not run.metrics:
+        run.evaluate(sac.actor, 0, {})
+        save_point(run, parts(), 0)
     bar = tqdm(
         total=batched_steps * config.num_envs,
+        initial=done * config.num_envs,
         desc=f"sqil {config.task}",
         unit="step",
         unit_scale=True,
         disable=not progress,
     )
-    for step in range(1, batched_steps + 1):
+    for step in range(done + 1, batched_steps + 1):
         with run.autocast:
             rollout, obs = collect_rollout(env, sac.actor, obs, 1)  # one step of every environment
             agent.add(rollout.states[0], rollout.actions[0], rollout.next_states()[0], rollout.terminated[0])
@@ -217,7 +228,9 @@ def train_sqil_continuous(
             if agent.size >= half:
                 logs.add(sac.update(balanced_batch(expert, agent, config.sqil.batch_size, run.generator)))
         bar.update(config.num_envs)
-        if evaluate_if_due(run, sac.actor, config, step, logs):
+        if evaluate_if_due(run, sac.actor, config, step, logs, parts):
             break
     bar.close()
-    return run.finish(sac.actor, sac.state_dict())
+    result = run.finish(sac.actor, sac.state_dict())
+    remove_resume_state(run.out)
+    return result
