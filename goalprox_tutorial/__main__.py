@@ -34,11 +34,11 @@ from typing import Any
 from goalprox_tutorial.artifacts import atomic_write, provenance
 from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.config import CHOICES, SECTIONS, field_help
-from goalprox_tutorial.demos import GAIT_FILE, HAND_EXPERT, collect_demos, save_demos
+from goalprox_tutorial.demos import ANT_EXPERT, GAIT_FILE, HAND_EXPERT, collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
 from goalprox_tutorial.experts import HAND_CHECK_SEED, evaluate_hand_gaits, search_hand_gait
 from goalprox_tutorial.tasks import TASKS, hand
-from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train
+from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train, trained_expert
 
 _NOT_FLAGS = ("settings_of",)  # set by TrainConfig.for_task
 # train flags that a sweep sets for each run itself
@@ -65,6 +65,7 @@ def _command_line(argv: list[str]) -> str:
 def _demos(args: argparse.Namespace, argv: list[str]) -> None:
     start = time.perf_counter()
     num_demos = TASKS[args.task].num_demos if args.num_demos is None else args.num_demos
+    expert = trained_expert(ANT_EXPERT) if args.task == "ant_reach" else None  # a trained policy
     demos = collect_demos(
         args.task,
         num_demos=num_demos,
@@ -72,6 +73,7 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
         coverage=args.coverage,
         max_steps=args.max_steps,
         noise=args.noise,
+        expert=expert,
     )
     directory = save_demos(demos, args.out)
     print(

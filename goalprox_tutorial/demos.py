@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import torch
 
 from goalprox_tutorial.artifacts import atomic_write, versions
 from goalprox_tutorial.checks import check_int
@@ -137,7 +136,10 @@ def expert_policy(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray]
     if task == "fetch_pick":
         return fetch_pick_expert_actions, {"expert": "scripted_grasp_and_carry"}
     if task == "ant_reach":
-        return trained_expert(ANT_EXPERT)
+        raise ValueError(
+            "ANT REACH's expert is a trained policy: collect_demos(..., expert=training.trained_expert(ANT_EXPERT)), "
+            "as python -m goalprox_tutorial demos --task ant_reach does"
+        )
     if task == "hand_rotate":
         path = HAND_EXPERT / GAIT_FILE
         if not path.is_file():
@@ -147,27 +149,6 @@ def expert_policy(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray]
         record = json.loads(path.read_text())
         return HandGait(np.array(record["params"])), {"expert": record["expert"], "expert_commit": record.get("commit")}
     raise ValueError(f"no expert for task {task!r}")
-
-
-def trained_expert(run_dir: Path) -> tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
-    """The deterministic policy of a finished training run (ANT REACH's expert: PPO on the task's
-    reward, ``--method task-reward``) as an expert, and its description for the metadata."""
-    from goalprox_tutorial.training import load_trained  # training imports this module
-
-    if not (run_dir / "final.json").is_file():
-        raise FileNotFoundError(
-            f"no trained expert at {run_dir} (final.json missing); train one with python -m goalprox_tutorial "
-            f"train --task ant_reach --method task-reward --noise 0 --out {run_dir} (README: the experts)"
-        )
-    model = load_trained(run_dir).model
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            actions, _ = model.act(torch.as_tensor(obs), deterministic=True)
-        return actions.numpy()
-
-    final = json.loads((run_dir / "final.json").read_text())
-    return act, {"expert": "ppo_on_the_task_reward", "expert_commit": final.get("commit"), "expert_run": run_dir.name}
 
 
 def _first_episodes(
@@ -207,6 +188,7 @@ def collect_demos(
     coverage: float = 1.0,
     max_steps: int | None = None,
     noise: float | None = None,
+    expert: tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]] | None = None,
 ) -> Demonstrations:
     """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``
     (NAVIGATION, MAZE2D) or ``noise`` (FETCH, ANT REACH; default the task's ``demo_setting``,
@@ -215,7 +197,9 @@ def collect_demos(
     Episodes are the first episode of environment seeds ``seed, seed + 1, ...``, played
     ``num_demos`` at a time in one batched environment; only episodes that reach the goal are
     kept, in seed order, until there are ``num_demos`` (NAVIGATION's BFS expert is optimal, so
-    there a failure is an error). Every trajectory ends at its goal.
+    there a failure is an error). Every trajectory ends at its goal. ``expert`` (a function
+    obs -> actions and its description) replaces the task's own (``expert_policy``); ANT REACH's
+    is a trained policy, ``training.trained_expert(ANT_EXPERT)``.
     """
     spec = get_task(task)
     check_int("num_demos", num_demos, 1)
@@ -231,7 +215,7 @@ def collect_demos(
     played = 0
     while len(kept_obs) < num_demos:
         obs, _ = env.reset(seed=seed + played)
-        act, expert = expert_policy(task, env, seed + played)
+        act, description = expert_policy(task, env, seed + played) if expert is None else expert
         observations, actions, succeeded = _first_episodes(env, act, obs)
         if task == "navigation" and not succeeded.all():
             raise RuntimeError("the expert failed to reach a goal within the time limit")
@@ -244,7 +228,7 @@ def collect_demos(
         "task": task,
         "params": env.params,
         "seed": int(seed),
-        **expert,
+        **description,
         "episodes_played": played,
         "state_layout": list(spec.state_layout),
         "command": (

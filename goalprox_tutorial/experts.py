@@ -10,7 +10,7 @@ Introduced in ``notebooks/01_demonstrations.ipynb``.
 - HAND ROTATE: an open-loop periodic finger gait that keeps turning the block about z, found by
   a cross-entropy search (``search_hand_gait``, ``HandGait``): success ends an episode, so one
   steady turn through every target angle solves every episode. (The authors trained DDPG + HER.)
-- ANT REACH: a policy trained here with PPO on the task's reward (``demos.trained_expert``).
+- ANT REACH: a policy trained here with PPO on the task's reward (``training.trained_expert``).
 """
 
 from __future__ import annotations

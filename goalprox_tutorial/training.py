@@ -243,3 +243,23 @@ def load_trained(run_dir: str | os.PathLike) -> TrainResult:
     model.load_state_dict(checkpoint["policy"])
     model.eval()
     return TrainResult(model, source, read_metrics(directory), config)
+
+
+def trained_expert(run_dir: str | os.PathLike) -> tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
+    """The deterministic policy of a finished training run (ANT REACH's expert: PPO on the task's
+    reward, ``--method task-reward``) as an expert, and its description for the metadata."""
+    run_dir = Path(run_dir)
+    if not (run_dir / "final.json").is_file():
+        raise FileNotFoundError(
+            f"no trained expert at {run_dir} (final.json missing); train one with python -m goalprox_tutorial "
+            f"train --task ant_reach --method task-reward --noise 0 --out {run_dir} (README: the experts)"
+        )
+    model = load_trained(run_dir).model
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            actions, _ = model.act(torch.as_tensor(obs), deterministic=True)
+        return actions.numpy()
+
+    final = json.loads((run_dir / "final.json").read_text())
+    return act, {"expert": "ppo_on_the_task_reward", "expert_commit": final.get("commit"), "expert_run": run_dir.name}

@@ -21,7 +21,7 @@ from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.ppo import ActorCritic
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.tasks import ant, get_task
-from goalprox_tutorial.training import train
+from goalprox_tutorial.training import train, trained_expert
 
 
 def test_the_model_is_gymnasiums_ant_with_the_authors_settings():
@@ -240,14 +240,15 @@ def test_demonstration_episodes_end_at_the_goal():
     assert get_task("ant_reach").demo_params == {"terminate_on_success": True}
 
 
-def test_the_expert_is_a_trained_run_and_its_absence_a_clear_error(tmp_path, monkeypatch):
-    monkeypatch.setattr(demos, "ANT_EXPERT", tmp_path / "missing")
+def test_the_expert_is_a_trained_run_and_its_absence_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match=r"expert=training.trained_expert\(ANT_EXPERT\)"):
+        demos.collect_demos("ant_reach", 2, seed=0)  # no expert of its own: a trained one is passed
     with pytest.raises(FileNotFoundError, match="train --task ant_reach --method task-reward"):
-        demos.collect_demos("ant_reach", 2, seed=0)
+        trained_expert(tmp_path / "missing")
     small = {"num_envs": 2, "num_steps": 50, "total_steps": 100, "eval_episodes": 2, "torch_threads": 1}
     config = TrainConfig.for_task("ant_reach", method="task-reward", noise=0.0, **small)
     train(config, tmp_path / "expert", progress=False)
-    act, description = demos.trained_expert(tmp_path / "expert")
+    act, description = trained_expert(tmp_path / "expert")
     obs = ant.AntReachVecEnv(3, seed=0).observe()
     actions = act(obs)
     assert actions.shape == (3, 8) and np.array_equal(actions, act(obs))  # deterministic
