@@ -52,7 +52,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from mujoco import rollout
 
-from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, checked_noise_level
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 
 TIMESTEP = 0.02  # seconds per physics step (the authors' ant.xml)
@@ -90,10 +90,7 @@ CONTACT = slice(NQ - 2 + NV, NQ - 2 + NV + 6 * NBODY)  # where the contact force
 
 def validate_noise(noise: float) -> float:
     """Return ``noise`` as a float, or raise if it is negative (or not a number)."""
-    noise = float(noise)
-    if not noise >= 0.0:  # also rejects NaN
-        raise ValueError(f"noise must be >= 0 (the paper: {NOISE_LEVELS}), got {noise}")
-    return noise
+    return checked_noise_level(noise, NOISE_LEVELS)
 
 
 @functools.cache

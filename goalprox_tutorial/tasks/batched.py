@@ -193,6 +193,15 @@ class SingleTaskEnv(gym.Env):
 
 # --- input checks, shared by every task ---------------------------------------------------------
 
+
+def checked_noise_level(noise: float, paper_levels: tuple[float, ...]) -> float:
+    """``noise`` as a float, or a one-line error if it is negative or not a number (ANT, HAND)."""
+    noise = float(noise)
+    if not noise >= 0.0:  # also rejects NaN
+        raise ValueError(f"noise must be >= 0 (the paper: {paper_levels}), got {noise}")
+    return noise
+
+
 SEED_BOUND = 2**64  # per-copy seeds are uint64 (counter_random)
 
 

@@ -36,7 +36,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from mujoco import rollout
 
-from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, checked_noise_level
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 
 GYM_ID = "HandManipulateBlockRotateZ-v1"
@@ -69,10 +69,7 @@ ACTION_SHAPE = (NUM_ACTUATORS,)
 
 def validate_noise(noise: float) -> float:
     """Return ``noise`` as a float, or raise if it is negative (or not a number)."""
-    noise = float(noise)
-    if not noise >= 0.0:
-        raise ValueError(f"noise must be >= 0 (the paper: {NOISE_LEVELS}), got {noise}")
-    return noise
+    return checked_noise_level(noise, NOISE_LEVELS)
 
 
 # --- quaternions (w, x, y, z), batched ----------------------------------------------------------
