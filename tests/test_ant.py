@@ -1,21 +1,19 @@
 """ANT REACH: the model (the authors' settings on gymnasium's ant), the 132-d state, episodes
-(goal at 5 m, success once within 0.5 m, never an early end), the noise knob, batch == singles,
-seeding, and the contact forces that a step leaves at 0."""
+(goal at 5 m, success once within 0.5 m, never an early end), the noise knob and the contact
+forces that a step leaves at 0 (batch == singles, seeding and bad actions: test_task_contract.py)."""
 
 from __future__ import annotations
 
 import os
-import warnings
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
 import torch
-from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
-from goalprox_tutorial import demos, make_env, make_single_env, rendering
+from goalprox_tutorial import demos, make_env, rendering
 from goalprox_tutorial.baselines.oracle import TaskReward
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.ppo import ActorCritic
@@ -119,19 +117,6 @@ def test_the_reward_is_the_authors_reaching_reward():
     np.testing.assert_allclose(reward, expected, atol=1e-6)  # from the float32 state
 
 
-def test_batch_equals_single_envs_step_for_step():
-    batch = ant.AntReachVecEnv(4, noise=0.05, max_steps=20, seed=10)
-    singles = [ant.AntReachVecEnv(1, noise=0.05, max_steps=20, seed=10 + i) for i in range(4)]
-    rng = np.random.default_rng(0)
-    for _ in range(25):  # through an autoreset
-        actions = rng.uniform(-1, 1, (4, 8))
-        obs, _, _, truncated, _ = batch.step(actions)
-        for i, env in enumerate(singles):
-            single_obs, _, _, single_truncated, _ = env.step(actions[i : i + 1])
-            np.testing.assert_array_equal(single_obs[0], obs[i])
-            assert single_truncated[0] == truncated[i]
-
-
 def test_a_step_is_five_physics_steps_of_mujoco():
     qpos, qvel, _ = ant.sample_episodes(np.array([3], np.uint64), np.array([0], np.uint64), 0.05)
     action = np.random.default_rng(1).uniform(-1, 1, (1, 8))
@@ -152,32 +137,6 @@ def test_a_step_leaves_the_contact_forces_at_zero():
         env.step(np.ones((1, 8)))
     after_step, requested = ant.contact_forces_after_step(env.qpos[0], env.qvel[0], np.ones(8))
     assert np.all(after_step == 0.0) and np.abs(requested).max() > 1.0
-
-
-def test_same_seed_same_episodes_and_different_seeds_differ():
-    a, _ = make_env("ant_reach", num_envs=4, noise=0.05).reset(seed=5)
-    b, _ = make_env("ant_reach", num_envs=4, noise=0.05).reset(seed=5)
-    c, _ = make_env("ant_reach", num_envs=4, noise=0.05).reset(seed=6)
-    np.testing.assert_array_equal(a, b)
-    assert not np.array_equal(a, c)
-    np.testing.assert_array_equal(a[1:], c[:-1])  # copy i is seed + i
-
-
-def test_step_before_reset_and_bad_actions_raise():
-    env = ant.AntReachVecEnv(2)
-    with pytest.raises(RuntimeError, match="reset"):
-        env.step(np.zeros((2, 8)))
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"\(2, 8\)"):
-        env.step(np.zeros((2, 3)))
-    with pytest.raises(ValueError, match="finite"):
-        env.step(np.full((2, 8), np.nan))
-
-
-def test_check_env_passes():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        check_env(make_single_env("ant_reach"), skip_render_check=True)
 
 
 def test_disabled_autoreset_keeps_the_final_state():

@@ -1,5 +1,6 @@
 """FETCH PUSH and PICK: state layout (16-d, no velocities), the noise factor, fidelity to
-gymnasium-robotics, batch == singles, seeding, the experts and the committed demonstrations."""
+gymnasium-robotics, the experts and the committed demonstrations (batch == singles, seeding and
+bad actions: test_task_contract.py)."""
 
 from __future__ import annotations
 
@@ -96,38 +97,9 @@ def test_bad_noise_raises(noise):
         fe.FetchVecEnv("fetch_push", noise=noise)
 
 
-def test_unknown_variant_and_bad_actions_raise():
+def test_unknown_variant_raises():
     with pytest.raises(ValueError, match="fetch_push"):
         fe.FetchVecEnv("fetch_slide")
-    env = fe.FetchVecEnv("fetch_pick", 2)
-    with pytest.raises(RuntimeError, match="reset"):
-        env.step(np.zeros((2, 4)))
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"\(2, 4\)"):
-        env.step(np.zeros((2, 3)))
-
-
-@pytest.mark.parametrize("task", VARIANTS)
-def test_batch_equals_single_envs_step_for_step(task):
-    batch = fe.FetchVecEnv(task, 3, seed=20)
-    singles = [fe.FetchVecEnv(task, 1, seed=20 + i) for i in range(3)]
-    rng = np.random.default_rng(1)
-    for _ in range(65):  # through an autoreset
-        actions = rng.uniform(-1, 1, (3, batch.variant.action_dim))
-        obs, _, terminated, truncated, _ = batch.step(actions)
-        for i, env in enumerate(singles):
-            single_obs, _, single_terminated, single_truncated, _ = env.step(actions[i : i + 1])
-            np.testing.assert_array_equal(single_obs[0], obs[i])
-            assert (single_terminated[0], single_truncated[0]) == (terminated[i], truncated[i])
-
-
-def test_same_seed_same_episodes():
-    a, _ = make_env("fetch_pick", num_envs=3).reset(seed=4)
-    b, _ = make_env("fetch_pick", num_envs=3).reset(seed=4)
-    c, _ = make_env("fetch_pick", num_envs=3).reset(seed=5)
-    np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(a[1:], c[:-1])
-    assert not np.array_equal(a, c)
 
 
 def test_success_ends_the_episode_and_autoresets():

@@ -1,19 +1,17 @@
 """HAND ROTATE: gymnasium-robotics' block model stepped as it steps it, the 68-d state, starts and
-goals of the authors' noise knob, success within 0.1 rad ending the episode, batch == singles,
-seeding."""
+goals of the authors' noise knob, success within 0.1 rad ending the episode, the gait expert
+(batch == singles, seeding and bad actions: test_task_contract.py)."""
 
 from __future__ import annotations
 
 import json
-import warnings
 
 import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
-from goalprox_tutorial import demos, experts, make_env, make_single_env, rendering
+from goalprox_tutorial import demos, experts, make_env, rendering
 from goalprox_tutorial.__main__ import main
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.tasks import get_task, hand
@@ -91,40 +89,9 @@ def test_success_ends_the_episode():
     assert reward.tolist() == [1.0, 0.0] and info["_final_obs"][0] and not truncated.any()
 
 
-def test_batch_equals_single_envs_step_for_step():
-    batch = hand.HandRotateVecEnv(3, noise=0.35, max_steps=5, seed=10)
-    singles = [hand.HandRotateVecEnv(1, noise=0.35, max_steps=5, seed=10 + i) for i in range(3)]
-    rng = np.random.default_rng(0)
-    for _ in range(7):  # through an autoreset
-        actions = rng.uniform(-1, 1, (3, 20))
-        obs, _, _, truncated, _ = batch.step(actions)
-        for i, env in enumerate(singles):
-            single_obs, _, _, single_truncated, _ = env.step(actions[i : i + 1])
-            np.testing.assert_array_equal(single_obs[0], obs[i])
-            assert single_truncated[0] == truncated[i]
-
-
-def test_same_seed_same_episodes_and_different_seeds_differ():
-    a, _ = make_env("hand_rotate", num_envs=3, noise=0.35).reset(seed=5)
-    b, _ = make_env("hand_rotate", num_envs=3, noise=0.35).reset(seed=5)
-    c, _ = make_env("hand_rotate", num_envs=3, noise=0.35).reset(seed=6)
-    np.testing.assert_array_equal(a, b)
-    assert not np.array_equal(a, c)
-    np.testing.assert_array_equal(a[1:], c[:-1])
-
-
-def test_bad_noise_and_actions_raise():
+def test_bad_noise_raises():
     with pytest.raises(ValueError, match="noise must be >= 0"):
         hand.HandRotateVecEnv(1, noise=-0.1)
-    env = hand.HandRotateVecEnv(2, seed=0)
-    with pytest.raises(ValueError, match=r"\(2, 20\)"):
-        env.step(np.zeros((2, 8)))
-
-
-def test_check_env_passes():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        check_env(make_single_env("hand_rotate"), skip_render_check=True)
 
 
 @pytest.mark.skipif(rendering.rendering_problem() is not None, reason=str(rendering.rendering_problem()))

@@ -1,5 +1,6 @@
 """MAZE2D: maze geometry, coverage subsets, episodes (no early end, success at the last step),
-batch == singles, seeding, the expert, the committed demonstrations and the CLI."""
+the expert, the committed demonstrations and the CLI (batch == singles, seeding and bad actions:
+test_task_contract.py)."""
 
 from __future__ import annotations
 
@@ -9,17 +10,15 @@ import json
 import os
 import subprocess
 import sys
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 from helpers import DEMOS_ROOT, REPO_ROOT
 
-from goalprox_tutorial import load_demos, make_env, make_single_env
+from goalprox_tutorial import load_demos, make_env
 from goalprox_tutorial.baselines.bco import InverseDynamics, UniformPolicy, inverse_update
 from goalprox_tutorial.baselines.discriminators import DiscriminatorReward
 from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE, metadata_sha256
@@ -189,45 +188,6 @@ def test_walls_stop_the_ball():
     for _ in range(300):
         env.step(np.array([[-1.0, 1.0]]))
     assert (mz.position_cells(env.qpos) == [1, 1]).all()
-
-
-def test_batch_equals_single_envs_step_for_step():
-    batch = mz.Maze2DVecEnv(5, seed=10)
-    singles = [mz.Maze2DVecEnv(1, seed=10 + i) for i in range(5)]
-    rng = np.random.default_rng(0)
-    for _ in range(450):  # through an autoreset
-        actions = rng.uniform(-1, 1, (5, 2))
-        obs, _, _, truncated, _ = batch.step(actions)
-        for i, env in enumerate(singles):
-            single_obs, _, _, single_truncated, _ = env.step(actions[i : i + 1])
-            np.testing.assert_array_equal(single_obs[0], obs[i])
-            assert single_truncated[0] == truncated[i]
-
-
-def test_same_seed_same_episodes_and_different_seeds_differ():
-    a, _ = make_env("maze2d", num_envs=4).reset(seed=5)
-    b, _ = make_env("maze2d", num_envs=4).reset(seed=5)
-    c, _ = make_env("maze2d", num_envs=4).reset(seed=6)
-    np.testing.assert_array_equal(a, b)
-    assert not np.array_equal(a, c)
-    np.testing.assert_array_equal(a[1:], c[:-1])  # copy i is seed + i
-
-
-def test_step_before_reset_and_bad_actions_raise():
-    env = mz.Maze2DVecEnv(2)
-    with pytest.raises(RuntimeError, match="reset"):
-        env.step(np.zeros((2, 2)))
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"\(2, 2\)"):
-        env.step(np.zeros((2, 3)))
-    with pytest.raises(ValueError, match="finite"):
-        env.step(np.full((2, 2), np.nan))
-
-
-def test_check_env_passes():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        check_env(make_single_env("maze2d"), skip_render_check=True)
 
 
 def test_disabled_autoreset_keeps_the_final_state():

@@ -52,7 +52,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from mujoco import rollout
 
-from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, checked_noise_level
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, checked_noise_level, state_box
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 
 TIMESTEP = 0.02  # seconds per physics step (the authors' ant.xml)
@@ -160,10 +160,6 @@ def reaching_reward(next_states: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return 1.0 - distance / GOAL_DISTANCE - CONTROL_COST * np.square(np.clip(actions, -1.0, 1.0)).sum(axis=-1)
 
 
-def _observation_space() -> gym.spaces.Box:
-    return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
-
-
 class AntReachVecEnv(BatchedTaskEnv):
     """``num_envs`` copies of ANT REACH stepped together (one ``mujoco.rollout`` call per step).
 
@@ -184,7 +180,7 @@ class AntReachVecEnv(BatchedTaskEnv):
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
     ) -> None:
         action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
-        super().__init__(num_envs, max_steps, _observation_space(), action_space, autoreset_mode)
+        super().__init__(num_envs, max_steps, state_box(STATE_SHAPE), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
         self.terminate_on_success = bool(terminate_on_success)
         if seed is not None:

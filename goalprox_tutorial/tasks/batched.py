@@ -40,6 +40,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from goalprox_tutorial.checks import check_int
 
 
+def state_box(shape: tuple[int, ...]) -> gym.spaces.Box:
+    """The observation space of a continuous task: unbounded float32 states of ``shape``."""
+    return gym.spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float32)
+
+
 class BatchedTaskEnv(VectorEnv):
     """``num_envs`` copies of one task stepped together (``gymnasium.vector.VectorEnv``)."""
 

@@ -39,7 +39,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from mujoco import rollout
 
-from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, state_box
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 
 ROBOT_JOINTS = (
@@ -193,10 +193,6 @@ def sample_episodes(
     return block, goal
 
 
-def _observation_space() -> gym.spaces.Box:
-    return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
-
-
 class FetchVecEnv(BatchedTaskEnv):
     """``num_envs`` copies of FETCH PUSH or PICK (``variant``) stepped together.
 
@@ -221,7 +217,7 @@ class FetchVecEnv(BatchedTaskEnv):
         self.variant = VARIANTS[variant]
         action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.variant.action_dim,), dtype=np.float32)
         max_steps = self.variant.max_steps if max_steps is None else max_steps  # checked by the base class
-        super().__init__(num_envs, max_steps, _observation_space(), action_space, autoreset_mode)
+        super().__init__(num_envs, max_steps, state_box(STATE_SHAPE), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
         self.physics = physics(variant)
         if seed is not None:

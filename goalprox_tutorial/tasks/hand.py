@@ -36,7 +36,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from mujoco import rollout
 
-from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, checked_noise_level
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, checked_noise_level, state_box
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 
 GYM_ID = "HandManipulateBlockRotateZ-v1"
@@ -174,10 +174,6 @@ def sample_starts(
     return states, low + u[:, 7] * (high - low), initial_angle
 
 
-def _observation_space() -> gym.spaces.Box:
-    return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
-
-
 class HandRotateVecEnv(BatchedTaskEnv):
     """``num_envs`` copies of HAND ROTATE stepped together (one ``mujoco.rollout`` call per step).
 
@@ -196,7 +192,7 @@ class HandRotateVecEnv(BatchedTaskEnv):
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
     ) -> None:
         action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
-        super().__init__(num_envs, max_steps, _observation_space(), action_space, autoreset_mode)
+        super().__init__(num_envs, max_steps, state_box(STATE_SHAPE), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
         self.physics = physics()
         if seed is not None:

@@ -47,7 +47,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from mujoco import rollout
 
-from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv
+from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, state_box
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
 from goalprox_tutorial.tasks.navigation import validate_coverage
 
@@ -171,10 +171,6 @@ def _rollout_data() -> mujoco.MjData:
     return mujoco.MjData(maze_model())
 
 
-def _observation_space() -> gym.spaces.Box:
-    return gym.spaces.Box(-np.inf, np.inf, shape=STATE_SHAPE, dtype=np.float32)
-
-
 class Maze2DVecEnv(BatchedTaskEnv):
     """``num_envs`` copies of MAZE2D stepped together (one ``mujoco.rollout`` call per step).
 
@@ -195,7 +191,7 @@ class Maze2DVecEnv(BatchedTaskEnv):
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
     ) -> None:
         action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
-        super().__init__(num_envs, max_steps, _observation_space(), action_space, autoreset_mode)
+        super().__init__(num_envs, max_steps, state_box(STATE_SHAPE), action_space, autoreset_mode)
         self.coverage = validate_coverage(coverage)
         self.terminate_on_success = bool(terminate_on_success)
         self.start_cells, self.goal_cells = coverage_cells(self.coverage)
