@@ -12,6 +12,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 import torch
+from gymnasium.vector import AutoresetMode
 
 from goalprox_tutorial.tasks import make_env
 
@@ -106,6 +107,35 @@ def goal_completion(
     finally:
         torch.random.set_rng_state(generator_state)  # evaluation must not change training
     return float(succeeded.mean())
+
+
+@torch.no_grad()
+def successful_episodes(
+    model: Policy, task: str, env_params: dict[str, Any], tries: int = 50, deterministic: bool = True
+) -> list[tuple[int, np.ndarray]]:
+    """The evaluation episodes among ``0 .. tries - 1`` in which the policy reaches its goal, in
+    order: each as its environment seed and its states (T + 1, *state), from the start to the last
+    step (the goal state on a task that ends on success). All ``tries`` episodes run at once; a copy
+    whose episode has ended goes on stepping, and its extra steps are dropped."""
+    seeds = eval_seeds(tries)
+    env = make_env(task, num_envs=tries, autoreset_mode=AutoresetMode.DISABLED, **env_params)
+    obs, _ = env.reset(seed=seeds.tolist())
+    states, lengths = [obs], np.zeros(tries, dtype=np.int64)
+    succeeded = np.zeros(tries, dtype=bool)
+    generator_state = torch.random.get_rng_state()
+    torch.manual_seed(0)
+    try:
+        while not lengths.all():
+            actions, _ = model.act(torch.as_tensor(obs), deterministic=deterministic)
+            obs, _, terminated, truncated, info = env.step(actions.numpy())
+            states.append(obs)
+            running = lengths == 0
+            succeeded |= info["success"] & running
+            lengths[running & (terminated | truncated)] = len(states) - 1
+    finally:
+        torch.random.set_rng_state(generator_state)
+    stacked = np.stack(states)
+    return [(int(seeds[i]), stacked[: lengths[i] + 1, i]) for i in np.flatnonzero(succeeded)]
 
 
 class FetchPickProbe:

@@ -179,6 +179,27 @@ def plot_maze(
     return ax
 
 
+def plot_maze_values(
+    values: np.ndarray,
+    states: np.ndarray,
+    ax: Axes | None = None,
+    title: str | None = None,
+    vmin: float | None = None,
+    vmax: float | None = None,
+) -> Axes:
+    """Heatmap over the MAZE2D maze of ``values`` (K,) at the ball positions of ``states`` (K, 6)
+    (``maze2d.states_at_rest_over_the_maze``), their goal as a star."""
+    from goalprox_tutorial.tasks import maze2d
+
+    ax = plot_maze(ax=ax, title=title)
+    per_cell = round(np.sqrt(len(states) / maze2d.NUM_FREE_CELLS))
+    size = (ax.get_window_extent().width / maze2d.MAZE_MAP.shape[0] / per_cell * 72 / ax.figure.dpi) ** 2
+    image = ax.scatter(states[:, 0], states[:, 1], c=values, marker="s", s=size, vmin=vmin, vmax=vmax, linewidths=0)
+    ax.plot(*states[0, 4:6], "*", color="white", ms=13, mec="k")
+    plt.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
+    return ax
+
+
 def plot_filmstrip(
     frames: np.ndarray, titles: list[str] | None = None, height: float = 2.0, suptitle: str | None = None
 ) -> Figure:

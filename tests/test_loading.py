@@ -4,11 +4,13 @@ are the files SHA256SUMS records, and the notebooks' modes read their environmen
 import hashlib
 import json
 
+import numpy as np
 import pytest
 import torch
 from helpers import REPO_ROOT, TINY, overriding
 
-from goalprox_tutorial import evaluation, modes, runs, training
+from goalprox_tutorial import evaluation, modes, rendering, runs, training
+from goalprox_tutorial.experts import distances_from_states
 from goalprox_tutorial.training import TrainConfig
 
 
@@ -39,6 +41,31 @@ def test_the_committed_goalprox_run_loads_and_evaluates_to_its_recorded_number()
         loaded.model, "navigation", loaded.config.env_params(evaluation=True), 200, False, loaded.config.seed
     )
     assert abs(again - recorded["goal_completion"]) <= 0.02, (again, recorded["goal_completion"])
+
+
+def test_the_first_successful_evaluation_episode_ends_at_its_goal_and_replays():
+    loaded = training.load_trained(REPO_ROOT / "data/results/navigation/cov0.25/goalprox/seed0")
+    params = loaded.config.env_params(evaluation=True)
+    episodes = evaluation.successful_episodes(loaded.model, "navigation", params, tries=20)
+    assert 0 < len(episodes) < 20  # the run's deterministic goal completion is 0.515
+    for _, states in episodes:
+        distances = distances_from_states(states)
+        assert distances[-1] == 0 and (distances[:-1] > 0).all()  # the goal state ends it, and only it
+    seed, states = episodes[-1]
+
+    def act(obs):
+        return loaded.model.act(torch.as_tensor(obs), deterministic=True)[0].numpy()
+
+    _, replayed, success = rendering.episode_frames("navigation", act, seed, **params)
+    assert success and np.array_equal(replayed, states)
+
+
+def test_no_successful_episode_is_an_empty_list():
+    class Still:
+        def act(self, states, deterministic=False):
+            return torch.zeros(len(states), 2), torch.zeros(len(states))
+
+    assert evaluation.successful_episodes(Still(), "maze2d", {"coverage": 1.0, "max_steps": 20}, tries=8) == []
 
 
 def test_the_committed_checkpoints_are_the_files_sha256sums_records():

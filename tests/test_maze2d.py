@@ -54,6 +54,14 @@ def test_cell_centres_and_back():
     assert mz.free_cell_index(np.array([0, 0])) == -1
 
 
+def test_states_at_rest_cover_every_free_cell_evenly_with_the_goal_fixed():
+    states = mz.states_at_rest_over_the_maze(np.array([1.5, -0.5]), per_cell=4)
+    assert states.shape == (26 * 16, 6) and states.dtype == np.float32
+    cells = mz.position_cells(states[:, :2])
+    assert (np.bincount(mz.free_cell_index(cells), minlength=26) == 16).all()  # 16 points in each free cell
+    assert (states[:, 2:4] == 0).all() and (states[:, 4:] == [1.5, -0.5]).all()
+
+
 def test_the_model_is_gymnasium_robotics_point_maze():
     model = mz.maze_model()
     assert model.nq == 2 and model.nv == 2 and model.nu == 2

@@ -100,6 +100,18 @@ def free_cell_index(cells: np.ndarray) -> np.ndarray:
     return table[cells[..., 0], cells[..., 1]]
 
 
+def states_at_rest_over_the_maze(goal: np.ndarray, per_cell: int = 5) -> np.ndarray:
+    """States with the ball at rest at ``per_cell`` x ``per_cell`` points of every free cell and
+    the goal at ``goal`` (2,) (x, y): (26 * per_cell**2, 6) float32, positions in ``[:, :2]``.
+    For heatmaps of a function of the state (``plotting.plot_maze_values``)."""
+    offsets = (np.arange(per_cell) + 0.5) / per_cell - 0.5  # evenly inside a unit cell
+    grid = np.stack(np.meshgrid(offsets, offsets, indexing="ij"), -1).reshape(-1, 2)
+    positions = (cell_centres(FREE_CELLS)[:, None, :] + grid[None]).reshape(-1, 2)
+    states = np.zeros((len(positions), len(STATE_LAYOUT)), dtype=np.float32)
+    states[:, :2], states[:, 4:] = positions, np.asarray(goal, dtype=np.float32)
+    return states
+
+
 def coverage_cells(coverage: float) -> tuple[np.ndarray, np.ndarray]:
     """Indices into ``FREE_CELLS`` of the start cells and of the goal cells at ``coverage``:
     the first ``ceil(coverage * 26)`` of two fixed permutations (seeds ``COVERAGE_SEEDS``),
