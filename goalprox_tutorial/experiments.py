@@ -25,6 +25,7 @@ from goalprox_tutorial.tasks import get_task
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 # the paper's numbers that README, notebooks and plots compare with, read off its Figure 5
 PAPER_NUMBERS = RESULTS_ROOT.parent / "paper" / "figure5.json"
+PAPER_GENERALISATION = RESULTS_ROOT.parent / "paper" / "figure7.json"
 
 
 def run_dir(task: str, setting: str, method: str, seed: int, root: Path = RESULTS_ROOT) -> Path:
@@ -73,6 +74,19 @@ def paper_numbers(task: str, setting: str) -> dict[str, float]:
     about +-0.05) for ``task`` and ``setting`` (``"cov0.25"``); {} where the paper shows none."""
     numbers = json.loads(PAPER_NUMBERS.read_text())["goal_completion"]
     return dict(numbers.get(task, {}).get(setting, {}))
+
+
+def paper_generalisation(task: str, env_steps: int = 2_000_000) -> dict[str, dict[str, float]]:
+    """The paper's goal completion across settings (Figure 7: NAVIGATION's coverages, FETCH PUSH's
+    noise factors), ``[setting][method]``, read off the curves at ``env_steps`` (2M: about +-0.1,
+    where the curves are steep; 5M: about +-0.05); {} for a task the figure's readings lack."""
+    readings = json.loads(PAPER_GENERALISATION.read_text())["readings"]
+    if str(env_steps) not in readings:
+        raise ValueError(f"Figure 7 is read at {sorted(int(k) for k in readings)} steps, not {env_steps}")
+    return {
+        setting: dict(by_method)
+        for setting, by_method in readings[str(env_steps)]["goal_completion"].get(task, {}).items()
+    }
 
 
 def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:

@@ -229,6 +229,43 @@ def setting_title(setting: str) -> str:
     return setting
 
 
+def plot_across_settings(
+    curves: dict[str, dict[str, list[list[dict[str, float]]]]],
+    settings: list[str],
+    methods: list[str],
+    reference: dict[str, dict[str, float]] | None = None,
+    ax: Axes | None = None,
+    title: str | None = None,
+) -> Axes:
+    """Final goal completion against the setting (the paper's Figure 7): for each of ``methods``
+    the mean +- std over its runs' last evaluations at each of ``settings`` (``curves[setting]
+    [method]``, as ``experiments.load_curves`` reads them; a setting without runs is left out),
+    and ``reference[setting][method]`` (e.g. ``experiments.paper_generalisation``) as hollow
+    markers on a dotted line of the same colour."""
+    ax = _axes(ax, 5.0)
+    x = np.arange(len(settings))
+    for i, method in enumerate(methods):
+        color = f"C{i}"
+        finals = [[run[-1]["goal_completion"] for run in curves.get(s, {}).get(method, [])] for s in settings]
+        shown = [j for j, values in enumerate(finals) if values]
+        if shown:
+            mean = np.array([np.mean(finals[j]) for j in shown])
+            std = np.array([np.std(finals[j]) for j in shown])
+            ax.errorbar(x[shown], mean, yerr=std, color=color, marker="o", capsize=3, label=f"{method} (ours)")
+        paper = [(j, (reference or {}).get(s, {}).get(method)) for j, s in enumerate(settings)]
+        paper = [(j, value) for j, value in paper if value is not None]
+        if paper:
+            ax.plot(*zip(*paper), ":", color=color, marker="o", mfc="none", label=f"{method} (paper)")
+    ax.set_xticks(x, [setting_title(s) for s in settings])
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel("final goal completion")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
 def plot_sweep(
     curves: dict[str, dict[str, list[list[dict[str, float]]]]],
     key: str = "goal_completion",

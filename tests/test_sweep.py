@@ -193,3 +193,15 @@ def test_a_preset_sweep_writes_the_variant(tmp_path):
 def test_summarize_of_nothing_says_so(tmp_path):
     done = cli("summarize", "--task", "navigation", "--results", str(tmp_path))
     assert done.returncode != 0 and "no finished navigation runs" in done.stderr
+
+
+def test_the_papers_figure_7_readings_share_figure_5s_panels_and_name_their_steps():
+    for task, setting in (("navigation", "cov0.25"), ("fetch_push", "noise1.75")):
+        at_5m = experiments.paper_generalisation(task, 5_000_000)[setting]
+        figure5 = experiments.paper_numbers(task, setting)
+        assert at_5m == {method: figure5[method] for method in at_5m}  # the same curves, read once
+        at_2m = experiments.paper_generalisation(task, 2_000_000)[setting]
+        assert at_2m.keys() == at_5m.keys() and at_2m["bc"] == at_5m["bc"]  # BC trains offline: a flat line
+    assert experiments.paper_generalisation("maze2d") == {}
+    with pytest.raises(ValueError, match="2000000, 5000000"):
+        experiments.paper_generalisation("navigation", 1_000_000)
