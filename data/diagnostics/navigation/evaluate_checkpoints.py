@@ -2,10 +2,11 @@
 
     python data/diagnostics/navigation/evaluate_checkpoints.py RUN_DIR [RUN_DIR ...] [--episodes 1000]
 
-Loads each run's ``checkpoint.pt`` (``torch.load(weights_only=True)``) with the policy network of
-its ``config.json`` and plays the fixed evaluation episodes (``evaluation.goal_completion``, the
-same seeds as training's evaluations) with 50-step episodes (Table 1) and 100-step episodes (the
-authors' code), stochastic and deterministic. Prints one markdown row per run.
+Loads each finished run with ``training.load_trained`` (its ``config.json`` and ``checkpoint.pt``,
+checked against ``final.json``'s sha256, read with ``weights_only=True``) and plays the fixed
+evaluation episodes (``evaluation.goal_completion``, the same seeds as training's evaluations)
+with 50-step episodes (Table 1) and 100-step episodes (the authors' code), stochastic and
+deterministic. Prints one markdown row per run.
 """
 
 from __future__ import annotations
@@ -18,22 +19,12 @@ import torch
 
 from goalprox_tutorial.evaluation import goal_completion
 from goalprox_tutorial.ppo import ActorCritic
-from goalprox_tutorial.tasks import get_task
+from goalprox_tutorial.training import load_trained
 
 
 def load_policy(run: Path) -> tuple[ActorCritic, dict]:
-    config = json.loads((run / "config.json").read_text())
-    spec = get_task(config["task"])
-    model = ActorCritic(
-        spec.state_shape,
-        spec.action_space,
-        config["encoder"],
-        config["shared_encoder"],
-        config["normalize_obs"],
-        config.get("policy_heads", "paper"),
-    )
-    model.load_state_dict(torch.load(run / "checkpoint.pt", weights_only=True)["policy"])
-    return model.eval(), config
+    """The run's trained policy and its config.json as a dict."""
+    return load_trained(run).model, json.loads((run / "config.json").read_text())
 
 
 def main() -> None:

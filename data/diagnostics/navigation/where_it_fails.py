@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from evaluate_checkpoints import load_policy  # noqa: E402  (same folder)
 
 from goalprox_tutorial.evaluation import eval_seeds
 from goalprox_tutorial.experts import shortest_distances
 from goalprox_tutorial.proximity import ProximityEnsemble, ensemble_stats
 from goalprox_tutorial.tasks import make_env
 from goalprox_tutorial.tasks import navigation as nav
+from goalprox_tutorial.training import load_trained
 
 
 @torch.no_grad()
@@ -44,12 +44,8 @@ def episodes(model, episodes: int, seed: int, deterministic: bool = False) -> di
 
 
 @torch.no_grad()
-def proximity_quality(run: Path, config: dict, goal_cells: np.ndarray, layouts: int = 40) -> tuple[float, float]:
+def proximity_quality(ensemble: ProximityEnsemble, goal_cells: np.ndarray, layouts: int = 40) -> tuple[float, float]:
     """Correlation of the final ensemble mean with 0.95^d, and P(clipped f rises | one step closer)."""
-    ensemble = ProximityEnsemble(
-        nav.STATE_SHAPE, config["ensemble_size"], config["proximity_encoder"], config.get("proximity_head", "paper")
-    )
-    ensemble.load_state_dict(torch.load(run / "checkpoint.pt", weights_only=True)["reward_source"]["ensemble"])
     predicted, ideal, rises = [], [], []
     rng = np.random.default_rng(1)
     for layout in range(layouts):
@@ -84,8 +80,8 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for run in args.runs:
-        model, config = load_policy(run)
-        e = episodes(model, args.episodes, config["seed"])
+        result = load_trained(run)
+        e = episodes(result.model, args.episodes, result.config.seed)
         s, d = e["success"], e["distance"]
         groups = [
             np.ones_like(s),
@@ -98,7 +94,7 @@ def main() -> None:
         ]
         covered = nav.ROOM_CELLS[nav.coverage_cells(0.25)]
         held_out = np.array([c for c in nav.ROOM_CELLS if not (covered == c).all(1).any()])
-        quality = [proximity_quality(run, config, cells) for cells in (covered, held_out)]
+        quality = [proximity_quality(result.reward_source.ensemble, cells) for cells in (covered, held_out)]
         print(
             f"| `{run}` | "
             + " | ".join(f"{s[g].mean():.3f} (n={g.sum()})" for g in groups)
