@@ -182,6 +182,9 @@ class TrainConfig:
     # paper's runs are 5M steps long (authors' code: --num-env-steps 5e6), so a shorter run here is
     # the first part of the paper's run: at 2M steps its learning rate is still 60%.
     lr_schedule_steps: int = 5_000_000
+    # a finished run whose policy (weights and observation statistics) this run starts from, for a
+    # second training stage with a fresh learning-rate schedule; "" = a freshly initialised policy
+    init_policy: str = ""
     variant: str = ""  # a named variant of the method, e.g. "authors": results go to <method>+<variant>
     max_steps: int = 50  # training episode length (Table 1; the authors' code used 100)
     eval_max_steps: int = 0  # evaluation episode length; 0 = the task's Table 1 length (like for like)

@@ -107,12 +107,26 @@ def make_learner(config: TrainConfig, generator: torch.Generator, reward_source:
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     model = policy_network(config)
+    if config.init_policy:  # a second stage: after the fresh initialisation, so a seed draws the same numbers
+        model.load_state_dict(initial_policy(config))
     if reward_source is None:
         demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
         reward_source = make_reward_source(config, demos, generator)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
     normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else None
     return Learner(config, env, obs, model, optimizer, reward_source, normalizer, generator)
+
+
+def initial_policy(config: TrainConfig) -> dict[str, torch.Tensor]:
+    """The policy state dict of the finished run ``config.init_policy``, which must be of the same
+    task and policy network as ``config``."""
+    start = load_trained(config.init_policy)
+    if (start.config.task, start.config.policy) != (config.task, config.policy):
+        raise ValueError(
+            f"init_policy={config.init_policy!r} is a {start.config.task} run with policy {start.config.policy}; "
+            f"this run needs a {config.task} policy {config.policy}"
+        )
+    return start.model.state_dict()
 
 
 def algorithm1_iteration(learner: Learner) -> dict[str, float]:

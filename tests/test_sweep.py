@@ -99,14 +99,16 @@ def test_curves_are_read_by_setting_and_method_and_plotted(tmp_path):
         write_run(tmp_path, "cov0.25", "gaifo-s", seed, [0.0, 0.1, 0.2])
         write_run(tmp_path, "cov0.25", "bc", seed, [0.5 + 0.1 * seed])  # no interaction: one row
         write_run(tmp_path, "cov1.0", "goalprox", seed, [0.0, 0.5, 0.9])
+        write_run(tmp_path, "cov1.0", "goalprox+no-online", seed, [0.0, 0.6, 0.95])  # a variant: a colour of its own
     unfinished = experiments.run_dir("navigation", "cov1.0", "goalprox", 2, tmp_path)
     unfinished.mkdir()
     curves = experiments.load_curves(tmp_path / "navigation")
     assert list(curves) == ["cov1.0", "cov0.25"]  # easy to hard
     assert list(curves["cov0.25"]) == ["gaifo-s", "bc"]  # in training.METHODS order
     assert len(curves["cov1.0"]["goalprox"]) == 2 and curves["cov0.25"]["bc"][1][0]["goal_completion"] == 0.6
+    assert list(curves["cov1.0"]) == ["goalprox", "goalprox+no-online"]
     figure = tmp_path / "figure.png"
-    done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(figure))
+    done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(figure), "--paper")
     assert done.returncode == 0, done.stderr
     assert figure.read_bytes().startswith(b"\x89PNG")
 

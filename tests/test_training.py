@@ -1,6 +1,7 @@
 """Algorithm 1 end to end on tiny budgets: files, determinism, checkpoints, the CLI."""
 
 import csv
+import dataclasses
 import json
 import subprocess
 import sys
@@ -178,3 +179,25 @@ def test_results_layout_is_read_back_and_summarised(tmp_path):
     assert "| cov0.25 | goalprox | 0,1 |" in table and "last 100 training episodes" in table
     trains = [experiments.read_final(run)["train_goal_completion"] for run in runs]
     assert row["train_goal_completion_mean"] == pytest.approx(np.mean(trains))
+
+
+def test_a_second_stage_starts_from_the_first_stages_policy_and_refuses_another_network(tmp_path):
+    from goalprox_tutorial.training import make_learner
+
+    first = TrainConfig.for_task("navigation", **overriding(BASE, method="bfs-oracle", total_steps=2 * 8 * 16))
+    trained = train(first, tmp_path / "first", progress=False)
+    second = TrainConfig.for_task(
+        "navigation", **overriding(BASE, method="bfs-oracle", total_steps=8 * 16, init_policy=str(tmp_path / "first"))
+    )
+    model = make_learner(second, torch.Generator().manual_seed(second.seed)).model
+    for name, tensor in trained.model.state_dict().items():
+        assert torch.equal(model.state_dict()[name], tensor), name
+    train(second, tmp_path / "second", progress=False)  # and it trains on from there
+    other = TrainConfig.for_task(
+        "navigation",
+        **overriding(BASE, method="bfs-oracle", policy={"encoder": "spatial"}, init_policy=str(tmp_path / "first")),
+    )
+    with pytest.raises(ValueError, match="init_policy=.* this run needs a navigation policy"):
+        make_learner(other, torch.Generator())
+    with pytest.raises(FileNotFoundError):
+        make_learner(dataclasses.replace(second, init_policy=str(tmp_path / "missing")), torch.Generator())
