@@ -8,6 +8,8 @@ episodes (environment seeds ``EVAL_SEEDS``), with the stochastic and the determi
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any, Callable, Protocol
 
 import numpy as np
@@ -67,6 +69,19 @@ def check_seeds_apart(seed: int, num_envs: int, eval_episodes: int) -> None:
         )
 
 
+@contextlib.contextmanager
+def seeded_sampling(seed: int) -> Iterator[None]:
+    """Seed torch's global generator (a stochastic policy's action sampling) with ``seed`` inside
+    the block, and put the caller's generator state back afterwards: evaluation must not change
+    training's random numbers."""
+    generator_state = torch.random.get_rng_state()
+    torch.manual_seed(seed)
+    try:
+        yield
+    finally:
+        torch.random.set_rng_state(generator_state)
+
+
 # observe(env, obs, running): called after every evaluation step with the batched env, its new
 # observations (N, *state) and which copies are still in their evaluation episode (N,) bool
 Observer = Callable[[Any, np.ndarray, np.ndarray], None]
@@ -94,9 +109,7 @@ def goal_completion(
     obs, _ = env.reset(seed=eval_seeds(episodes).tolist())
     finished = np.zeros(episodes, dtype=bool)
     succeeded = np.zeros(episodes, dtype=bool)
-    generator_state = torch.random.get_rng_state()
-    torch.manual_seed(seed)
-    try:
+    with seeded_sampling(seed):
         while not finished.all():
             actions, _ = model.act(torch.as_tensor(obs), deterministic=deterministic)
             obs, _, terminated, truncated, info = env.step(actions.numpy())
@@ -104,8 +117,6 @@ def goal_completion(
             finished |= terminated | truncated
             if observe is not None:  # copies whose episode ended this step already show their next one
                 observe(env, obs, ~finished)
-    finally:
-        torch.random.set_rng_state(generator_state)  # evaluation must not change training
     return float(succeeded.mean())
 
 
@@ -122,9 +133,7 @@ def successful_episodes(
     obs, _ = env.reset(seed=seeds.tolist())
     states, lengths = [obs], np.zeros(tries, dtype=np.int64)
     succeeded = np.zeros(tries, dtype=bool)
-    generator_state = torch.random.get_rng_state()
-    torch.manual_seed(0)
-    try:
+    with seeded_sampling(0):
         while not lengths.all():
             actions, _ = model.act(torch.as_tensor(obs), deterministic=deterministic)
             obs, _, terminated, truncated, info = env.step(actions.numpy())
@@ -132,8 +141,6 @@ def successful_episodes(
             running = lengths == 0
             succeeded |= info["success"] & running
             lengths[running & (terminated | truncated)] = len(states) - 1
-    finally:
-        torch.random.set_rng_state(generator_state)
     stacked = np.stack(states)
     return [(int(seeds[i]), stacked[: lengths[i] + 1, i]) for i in np.flatnonzero(succeeded)]
 

@@ -268,12 +268,18 @@ def trained_expert(run_dir: str | os.PathLike) -> tuple[Callable[[np.ndarray], n
             f"no trained expert at {run_dir} (final.json missing); train one with python -m goalprox_tutorial "
             f"train --task ant_reach --method task-reward --noise 0 --out {run_dir} (README: the experts)"
         )
-    model = load_trained(run_dir).model
+    act = deterministic_actions(load_trained(run_dir).model)
+    final = json.loads((run_dir / "final.json").read_text())
+    return act, {"expert": "ppo_on_the_task_reward", "expert_commit": final.get("commit"), "expert_run": run_dir.name}
+
+
+def deterministic_actions(model: torch.nn.Module) -> Callable[[np.ndarray], np.ndarray]:
+    """A policy's deterministic actions as a function of numpy states (N, *state) -> (N, ...), for
+    experts and ``rendering.episode_frames``."""
 
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():
             actions, _ = model.act(torch.as_tensor(obs), deterministic=True)
         return actions.numpy()
 
-    final = json.loads((run_dir / "final.json").read_text())
-    return act, {"expert": "ppo_on_the_task_reward", "expert_commit": final.get("commit"), "expert_run": run_dir.name}
+    return act
