@@ -11,7 +11,8 @@
 ``train`` takes every field of ``config.TrainConfig`` as a flag (``--ppo-learning-rate`` for
 ``ppo.learning_rate``); ``python -m goalprox_tutorial train --help`` lists them by section with
 their meaning, NAVIGATION defaults and choices.
-``--method`` is one of goalprox, gaifo-s, gaifo, gail, bc, bco, sqil, goalgail (and the bfs-oracle control).
+``--method`` is one of goalprox, gaifo-s, gaifo, gail, bc, bco, sqil, goalgail (and the controls and expert
+trainers: bfs-oracle, task-reward, ddpg-her).
 ``sweep`` runs one ``train`` process per (method, coverage, seed), one per CPU core by default,
 skips runs that have a ``final.json``, and passes any other flag (``--precision bf16``) to every run.
 """

@@ -3,7 +3,7 @@
 ``TrainConfig`` holds the run (task, method, budget, rollouts, evaluation, compute) and one
 section per component, each handed only its own: ``policy`` (the actor-critic, F.2), ``ppo``
 (Table 2), ``proximity`` (the goal proximity function and its reward, Table 3),
-``discriminator`` (GAIfO-s, GAIfO, GAIL), ``bc``, ``bco``, ``sqil`` and ``goalgail``.
+``discriminator`` (GAIfO-s, GAIfO, GAIL), ``bc``, ``bco``, ``sqil``, ``goalgail`` and ``her`` (DDPG + HER).
 
 ``TrainConfig.for_task(task, fast=...)`` is the one constructor: the task's Tables 2-3 settings
 (``TASK_DEFAULTS`` over the NAVIGATION defaults), a ``preset`` of ``PRESETS``, then overrides.
@@ -30,12 +30,13 @@ PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 DISCRIMINATOR_METHODS = ("gaifo-s", "gaifo", "gail")  # reward sources in baselines/discriminators.py
 CONTROL_METHODS = ("bfs-oracle", "task-reward")  # PPO on a reward that is not learned: no demonstrations
 PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, *CONTROL_METHODS)
-METHODS = (*PPO_METHODS, "bc", "bco", "sqil", "goalgail")  # the last four have their own trainers in baselines/
+METHODS = (*PPO_METHODS, "bc", "bco", "sqil", "goalgail", "ddpg-her")  # the last five have trainers of their own
 AGENT_DATA = ("acted", "episodes")
 PROXIMITY_HEADS = ("paper", "code")
 LABEL_KINDS = ("exp", "linear")
 PRECISIONS = ("fp32", "bf16")
 PROXIMITY_LOSSES = ("regression", "ranking")
+ACTIVATIONS = ("tanh", "relu")  # of the DDPG networks (goalgail, her)
 SEED_LIMIT = 2**31 // 10_000  # a run resets its environments with seed * 10_000, which must fit in 32 bits
 
 
@@ -127,12 +128,13 @@ class SQILConfig:
 
 
 @dataclass(frozen=True)
-class GoalGAILConfig:
-    """GoalGAIL (Ding et al. 2019): DDPG + HER + a discriminator reward, as the authors' code ran it."""
+class DDPGConfig:
+    """DDPG with hindsight relabelling (HER), the learner GoalGAIL and ``ddpg-her`` share; the defaults
+    are the authors' GoalGAIL code's."""
 
     actor_lr: float = 1e-4  # Adam's learning rate of the deterministic actor
     critic_lr: float = 1e-3  # Adam's learning rate of the critic
-    tau: float = 0.001  # soft target updates, per step
+    tau: float = 0.001  # soft target updates, per actor-critic step
     gamma: float = 0.99  # discount
     batch_size: int = 64  # transitions per actor-critic step
     buffer_size: int = 1_000_000  # replay of finished episodes' transitions
@@ -140,12 +142,41 @@ class GoalGAILConfig:
     random_probability: float = 0.3  # then per step: a uniform random action with this probability ...
     action_noise: float = 0.2  # ... else the actor's action plus Gaussian noise of this std
     relabel_probability: float = 0.8  # HER: a sampled transition gets a future goal of its episode
+    policy_updates_per_step: float = 0.5  # actor-critic steps per environment step (F.3: every 2)
+    hidden_layers: int = 2  # of the actor and the critic, 256 units each
+    activation: str = "tanh"  # of the hidden layers: tanh or relu
+    normalize_obs: bool = False  # states scaled by running mean and std (from the sampled batches), clipped to +-5
+    action_penalty: float = 0.0  # the actor's loss adds this times the mean squared action
+
+
+@dataclass(frozen=True)
+class GoalGAILConfig(DDPGConfig):
+    """GoalGAIL (Ding et al. 2019): DDPG + HER + a discriminator reward, as the authors' code ran it."""
+
     discriminator_lr: float = 1e-4  # Adam's learning rate of D(s, s')
     discriminator_batch: int = 128  # expert and as many agent transitions per discriminator step
     recent_episodes: int = 6  # the discriminator's agent data: the last finished agent episodes
     reward_weight: float = 0.1  # r = reached(s') + reward_weight * log D(s, s')
-    policy_updates_per_step: float = 0.5  # actor-critic steps per environment step (F.3: every 2)
     discriminator_updates_per_step: float = 0.1  # discriminator steps per environment step (F.3: every 10)
+
+
+@dataclass(frozen=True)
+class HERConfig(DDPGConfig):
+    """DDPG + HER on the task's sparse reward alone (``--method ddpg-her``, no demonstrations): how the
+    authors trained their HAND ROTATE expert. Defaults: OpenAI baselines' HER (Plappert et al. 2018),
+    its 19 workers' averaged batches of 256 every 2 x 50 x 19 steps as one batch of 1,024 every 20."""
+
+    actor_lr: float = 1e-3  # Adam's learning rate of the deterministic actor
+    critic_lr: float = 1e-3  # Adam's learning rate of the critic
+    tau: float = 0.00125  # soft target updates, per actor-critic step (baselines: 0.05 after every 40 steps)
+    gamma: float = 0.98  # discount
+    batch_size: int = 1024  # transitions per actor-critic step
+    random_steps: int = 0  # environment steps of uniform random actions first
+    policy_updates_per_step: float = 0.05  # actor-critic steps per environment step
+    hidden_layers: int = 3  # of the actor and the critic, 256 units each
+    activation: str = "relu"  # of the hidden layers: tanh or relu
+    normalize_obs: bool = True  # states scaled by running mean and std (from the sampled batches), clipped to +-5
+    action_penalty: float = 1.0  # the actor's loss adds this times the mean squared action
 
 
 SECTIONS: dict[str, type] = {
@@ -157,6 +188,7 @@ SECTIONS: dict[str, type] = {
     "bco": BCOConfig,
     "sqil": SQILConfig,
     "goalgail": GoalGAILConfig,
+    "her": HERConfig,
 }
 
 
@@ -166,12 +198,12 @@ class TrainConfig:
     Defaults: NAVIGATION, Tables 2 and 3 of the paper; other tasks: ``TrainConfig.for_task``."""
 
     # --- what to learn
-    task: str = "navigation"  # navigation, maze2d, fetch_push or fetch_pick
+    task: str = "navigation"  # navigation, maze2d, fetch_push, fetch_pick, ant_reach or hand_rotate
     # the task whose Tables 2-3 defaults the other fields started from (``for_task`` sets it):
     # validate() refuses TrainConfig(task="maze2d"), which would hold NAVIGATION's settings
     settings_of: str = "navigation"
     # the method (bfs-oracle: PPO on the true BFS distance, a control; task-reward: PPO on the
-    # task's own reward, ANT REACH's expert)
+    # task's own reward, ANT REACH's expert; ddpg-her: DDPG + HER on the task's success, HAND's)
     method: str = "goalprox"
     coverage: float = 0.25  # NAVIGATION, MAZE2D: of the demonstrations; training and evaluation use 1.0
     noise: float = 1.0  # FETCH: factor of the training and evaluation episodes; demonstrations use 1.0
@@ -212,6 +244,7 @@ class TrainConfig:
     bco: BCOConfig = field(default_factory=BCOConfig)
     sqil: SQILConfig = field(default_factory=SQILConfig)
     goalgail: GoalGAILConfig = field(default_factory=GoalGAILConfig)
+    her: HERConfig = field(default_factory=HERConfig)
 
     @classmethod
     def for_task(cls, task: str = "navigation", fast: bool = False, preset: str = "", **overrides: Any) -> TrainConfig:
@@ -344,6 +377,8 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "proximity.label_kind": LABEL_KINDS,
     "discriminator.encoder": ENCODERS,
     "bco.inverse_encoder": ENCODERS,
+    "goalgail.activation": ACTIVATIONS,
+    "her.activation": ACTIVATIONS,
 }
 # integer fields are >= 1 except these (0 means "none" or "a default"); the seed is [0, SEED_LIMIT)
 INTEGER_LOWER = {
@@ -352,6 +387,7 @@ INTEGER_LOWER = {
     "eval_max_steps": 0,
     "torch_threads": 0,
     "goalgail.random_steps": 0,
+    "her.random_steps": 0,
 }
 # every float field: (low, high or None, which ends are open) -- "(]" is low < value <= high
 REAL_RANGES: dict[str, tuple[float, float | None, str]] = {
@@ -376,16 +412,23 @@ REAL_RANGES: dict[str, tuple[float, float | None, str]] = {
     "sqil.temperature": (0, None, "()"),
     "sqil.target_tau": (0, 1, "(]"),
     "sqil.gamma": (0, 1, "(]"),
-    "goalgail.actor_lr": (0, None, "()"),
-    "goalgail.critic_lr": (0, None, "()"),
-    "goalgail.tau": (0, 1, "(]"),
-    "goalgail.gamma": (0, 1, "(]"),
-    "goalgail.random_probability": (0, 1, "[]"),
-    "goalgail.action_noise": (0, None, "[)"),
-    "goalgail.relabel_probability": (0, 1, "[]"),
+    **{
+        f"{section}.{name}": limits
+        for section in ("goalgail", "her")
+        for name, limits in {
+            "actor_lr": (0, None, "()"),
+            "critic_lr": (0, None, "()"),
+            "tau": (0, 1, "(]"),
+            "gamma": (0, 1, "(]"),
+            "random_probability": (0, 1, "[]"),
+            "action_noise": (0, None, "[)"),
+            "relabel_probability": (0, 1, "[]"),
+            "policy_updates_per_step": (0, None, "()"),
+            "action_penalty": (0, None, "[)"),
+        }.items()
+    },
     "goalgail.discriminator_lr": (0, None, "()"),
     "goalgail.reward_weight": (0, None, "[)"),
-    "goalgail.policy_updates_per_step": (0, None, "()"),
     "goalgail.discriminator_updates_per_step": (0, None, "()"),
 }
 

@@ -10,9 +10,11 @@ import re
 
 def field_help(cls: type) -> dict[str, str]:
     """The comments on each field of the dataclass ``cls`` (the lines above it and the one after
-    it; not a heading, ``# --- ...``), as one text per field: the CLI's help text."""
+    it; not a heading, ``# --- ...``), as one text per field: the CLI's help text. A subclass's
+    comments replace its base classes' on the fields it declares again."""
     helps, above = {}, []
-    for line in inspect.getsource(cls).splitlines():
+    sources = [base for base in reversed(cls.__mro__) if dataclasses.is_dataclass(base)]
+    for line in (line for base in sources for line in inspect.getsource(base).splitlines()):
         comment = re.fullmatch(r"    # (.*)", line)
         if comment and comment[1].startswith("--- "):  # a heading over a group of fields
             above = []

@@ -4,7 +4,8 @@
   ``make_reward_source`` gives goal proximity (``proximity.py``), a discriminator
   (``baselines/discriminators.py``), the bfs-oracle control or a task's own reward (``task-reward``,
   how the ANT REACH expert is trained; both in ``baselines/oracle.py``);
-- BC, BCO, SQIL and GoalGAIL have trainers of their own (``TRAINERS``, in ``baselines/``), which
+- BC, BCO, SQIL, GoalGAIL and DDPG + HER (``ddpg-her``: on the task's success alone, how HAND
+  ROTATE's expert is trained) have trainers of their own (``TRAINERS``, in ``baselines/``), which
   ``training.train`` hands them to through ``train_without_ppo``.
 """
 
@@ -18,7 +19,7 @@ import torch
 from goalprox_tutorial.baselines.bc import train_bc
 from goalprox_tutorial.baselines.bco import train_bco
 from goalprox_tutorial.baselines.discriminators import DiscriminatorReward
-from goalprox_tutorial.baselines.goalgail import train_goalgail
+from goalprox_tutorial.baselines.goalgail import train_ddpg_her, train_goalgail
 from goalprox_tutorial.baselines.oracle import BFSOracleReward, TaskReward
 from goalprox_tutorial.baselines.sqil import train_sqil
 from goalprox_tutorial.config import DISCRIMINATOR_METHODS, PPO_METHODS, TrainConfig
@@ -28,7 +29,13 @@ from goalprox_tutorial.rollouts import RewardSource
 from goalprox_tutorial.runs import TrainResult
 from goalprox_tutorial.tasks import get_task
 
-TRAINERS = {"bc": train_bc, "bco": train_bco, "sqil": train_sqil, "goalgail": train_goalgail}
+TRAINERS = {
+    "bc": train_bc,
+    "bco": train_bco,
+    "sqil": train_sqil,
+    "goalgail": train_goalgail,
+    "ddpg-her": train_ddpg_her,
+}
 
 
 def make_reward_source(config: TrainConfig, demos: Demonstrations | None, generator: torch.Generator) -> RewardSource:
@@ -57,7 +64,7 @@ def train_without_ppo(
     on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
     command: str = "goalprox_tutorial.training.train(...)",
 ) -> TrainResult:
-    """Run BC, BCO or SQIL (``config.method``) with the arguments of ``training.train``."""
+    """Run BC, BCO, SQIL, GoalGAIL or DDPG + HER (``config.method``) with the arguments of ``training.train``."""
     if config.method not in TRAINERS:
         raise ValueError(f"{config.method!r} is not a method with its own trainer; expected one of {list(TRAINERS)}")
     return TRAINERS[config.method](config, out_dir, progress, on_evaluation, command)

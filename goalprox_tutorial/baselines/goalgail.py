@@ -48,13 +48,17 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import StepLogs, evaluate_if_due, expert_transitions
-from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.config import DDPGConfig, GoalGAILConfig, TrainConfig
 from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
 from goalprox_tutorial.tasks.fetch import SUCCESS_DISTANCE as FETCH_SUCCESS
+from goalprox_tutorial.tasks.hand import ROTATION_THRESHOLD
 from goalprox_tutorial.tasks.maze2d import SUCCESS_DISTANCE as MAZE_SUCCESS
+
+GOAL_TASKS = ("maze2d", "fetch_push", "fetch_pick", "hand_rotate")  # the tasks relabel and reached know
+BLOCK_QUAT, GOAL_QUAT = slice(57, 61), slice(64, 68)  # HAND's state (hand.STATE_LAYOUT)
 
 # --- goals: read, replaced and tested on the task's states --------------------------------------
 
@@ -63,10 +67,13 @@ def relabel(task: str, states: torch.Tensor, futures: torch.Tensor) -> torch.Ten
     """``states`` (B, d) with their goal replaced by the goal achieved in ``futures`` (B, d), a later
     state of the same episode. MAZE2D: the goal (4:6) becomes the future ball position (0:2).
     FETCH: goal - object (0:3) becomes future object - object, which is
-    (goal - object) - (goal - future object) since the goal is fixed within an episode."""
+    (goal - object) - (goal - future object) since the goal is fixed within an episode.
+    HAND ROTATE: the goal's quaternion becomes the future block's."""
     states = states.clone()
     if task == "maze2d":
         states[:, 4:6] = futures[:, 0:2]
+    elif task == "hand_rotate":
+        states[:, GOAL_QUAT] = futures[:, BLOCK_QUAT]
     else:
         states[:, 0:3] = states[:, 0:3] - futures[:, 0:3]
     return states
@@ -76,7 +83,18 @@ def reached(task: str, states: torch.Tensor) -> torch.Tensor:
     """The task's success test on states (B, d) against the goal they hold: (B,) float 0/1."""
     if task == "maze2d":
         return (torch.linalg.norm(states[:, 0:2] - states[:, 4:6], dim=1) <= MAZE_SUCCESS).float()
+    if task == "hand_rotate":  # hand.rotation_error: the angle of block * conj(goal)
+        cosine = (states[:, BLOCK_QUAT] * states[:, GOAL_QUAT]).sum(1).clamp(-1.0, 1.0)
+        return (2.0 * torch.arccos(cosine) < ROTATION_THRESHOLD).float()
     return (torch.linalg.norm(states[:, 0:3], dim=1) < FETCH_SUCCESS).float()
+
+
+def success_targets(task: str, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+    """DDPG + HER's reward for sampled transitions (``EpisodeReplay.sample``'s batch of B): reached(s')
+    on their (possibly relabelled) goal, and whether the target bootstraps from s' (float (B,) each):
+    not where the episode terminated, nor where the goal is reached (that ends the goal's episode)."""
+    success = reached(task, batch["next_states"])
+    return success, ((~batch["terminated"]) & (success == 0)).float()
 
 
 # --- replay of whole episodes ------------------------------------------------------------------
@@ -141,29 +159,84 @@ class EpisodeReplay:
 # --- networks -----------------------------------------------------------------------------------
 
 
-def _tanh_mlp(inputs: int, hidden: int, outputs: int, orthogonal: bool) -> nn.Sequential:
-    layers = [nn.Linear(inputs, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, outputs)]
+GOALGAIL_NETWORKS = DDPGConfig()  # two tanh layers of 256, no state normalisation
+
+
+def _mlp(inputs: int, outputs: int, hidden: int, layers: int, activation: str, orthogonal: bool) -> nn.Sequential:
+    """``layers`` hidden layers of ``hidden`` units (tanh or relu), then a linear output; the hidden
+    layers orthogonally initialised (gain sqrt 2) if ``orthogonal``."""
+    sizes = [inputs] + [hidden] * layers
+    act = {"tanh": nn.Tanh, "relu": nn.ReLU}[activation]
+    modules: list[nn.Module] = []
+    for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+        modules += [nn.Linear(n_in, n_out), act()]
+    modules.append(nn.Linear(sizes[-1], outputs))
     if orthogonal:
-        for layer in layers[:3:2]:  # the hidden layers
+        for layer in modules[:-1:2]:  # the hidden layers
             nn.init.orthogonal_(layer.weight, gain=np.sqrt(2))
             nn.init.zeros_(layer.bias)
-    return nn.Sequential(*layers)
+    return nn.Sequential(*modules)
+
+
+class StateNormalizer(nn.Module):
+    """(s - mean) / std clipped to [-5, 5], the statistics running over every state passed to
+    ``update`` (std at least 0.01), as OpenAI baselines' HER normalises its inputs."""
+
+    def __init__(self, state_dim: int) -> None:
+        super().__init__()
+        self.register_buffer("total", torch.zeros(state_dim, dtype=torch.float64))
+        self.register_buffer("total_squares", torch.zeros(state_dim, dtype=torch.float64))
+        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("mean", torch.zeros(state_dim))
+        self.register_buffer("std", torch.ones(state_dim))
+
+    @torch.no_grad()
+    def update(self, states: torch.Tensor) -> None:
+        """Add ``states`` (B, d) to the statistics."""
+        states = states.double()
+        self.total += states.sum(0)
+        self.total_squares += (states**2).sum(0)
+        self.count += len(states)
+        mean = self.total / self.count
+        self.mean.copy_(mean)
+        self.std.copy_((self.total_squares / self.count - mean**2).clamp(min=1e-4).sqrt())
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        return ((states - self.mean) / self.std).clamp(-5.0, 5.0)
+
+
+def state_normalizer(state_dim: int, settings: DDPGConfig) -> nn.Module:
+    """A ``StateNormalizer`` if ``settings.normalize_obs``, else the identity."""
+    return StateNormalizer(state_dim) if settings.normalize_obs else nn.Identity()
 
 
 class DeterministicActor(nn.Module):
     """mu(s) in [-1, 1]^a for states (B, d); ``act`` plays it (the evaluation interface)."""
 
-    def __init__(self, state_dim: int, action_dim: int) -> None:
+    def __init__(self, state_dim: int, action_dim: int, settings: DDPGConfig = GOALGAIL_NETWORKS) -> None:
         super().__init__()
-        self.net = _tanh_mlp(state_dim, 256, action_dim, orthogonal=True)
+        self.normalizer = state_normalizer(state_dim, settings)
+        self.net = _mlp(state_dim, action_dim, 256, settings.hidden_layers, settings.activation, orthogonal=True)
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.net(states.float()))
+        return torch.tanh(self.net(self.normalizer(states.float())))
 
     @torch.no_grad()
     def act(self, states: torch.Tensor, deterministic: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         actions = self(states)
         return actions, torch.zeros(len(actions))
+
+
+class Critic(nn.Module):
+    """Q(s, a) for states (B, d) and actions (B, a): (B,)."""
+
+    def __init__(self, state_dim: int, action_dim: int, settings: DDPGConfig = GOALGAIL_NETWORKS) -> None:
+        super().__init__()
+        self.normalizer = state_normalizer(state_dim, settings)
+        self.net = _mlp(state_dim + action_dim, 1, 256, settings.hidden_layers, settings.activation, orthogonal=True)
+
+    def forward(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([self.normalizer(states), actions], 1))[:, 0]
 
 
 @dataclass
@@ -206,36 +279,71 @@ def train_goalgail(
         raise ValueError(
             f"goalgail needs a goal-conditioned task (maze2d, fetch_push, fetch_pick), not {config.task!r}"
         )
-    g = config.goalgail
+    return _train_ddpg_her(config, config.goalgail, out_dir, progress, on_evaluation, command)
+
+
+def train_ddpg_her(
+    config: TrainConfig,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None = None,
+    command: str = "goalprox_tutorial.baselines.goalgail.train_ddpg_her(...)",
+) -> TrainResult:
+    """DDPG + HER on the task's success alone (``config.her``; no demonstrations, no discriminator):
+    the reward is reached(s') on the (possibly relabelled) goal, and reaching it ends the goal's
+    episode (no bootstrapping from there). How the authors trained their HAND ROTATE expert."""
+    if config.task not in GOAL_TASKS:
+        raise ValueError(f"ddpg-her needs a goal-conditioned task ({', '.join(GOAL_TASKS)}), not {config.task!r}")
+    return _train_ddpg_her(config, config.her, out_dir, progress, on_evaluation, command)
+
+
+def _train_ddpg_her(
+    config: TrainConfig,
+    g: DDPGConfig,
+    out_dir: str | os.PathLike | None,
+    progress: bool,
+    on_evaluation: Callable[[dict[str, float]], bool | None] | None,
+    command: str,
+) -> TrainResult:
+    """The DDPG + HER loop with settings ``g``; with a discriminator reward (GoalGAIL) if ``g`` is a
+    ``GoalGAILConfig``."""
+    imitation = isinstance(g, GoalGAILConfig)
     run = start_run(config, out_dir, command, on_evaluation)
-    expert = expert_transitions(load_training_demos(config).without_actions())  # D reads (s, s') only
-    expert_end = torch.as_tensor(np.cumsum(np.bincount(expert.trajectory.numpy())) - 1)[expert.trajectory]
     spec = get_task(config.task)
     state_dim, action_dim = spec.state_shape[0], int(np.prod(spec.action_space.shape))
+    if imitation:
+        expert = expert_transitions(load_training_demos(config).without_actions())  # D reads (s, s') only
+        expert_end = torch.as_tensor(np.cumsum(np.bincount(expert.trajectory.numpy())) - 1)[expert.trajectory]
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
 
-    actor = DeterministicActor(state_dim, action_dim)
-    critic = _tanh_mlp(state_dim + action_dim, 256, 1, orthogonal=True)
+    actor, critic = DeterministicActor(state_dim, action_dim, g), Critic(state_dim, action_dim, g)
+    critic.normalizer = actor.normalizer  # one set of state statistics
     target_actor, target_critic = (
         copy.deepcopy(actor).requires_grad_(False),
         copy.deepcopy(critic).requires_grad_(False),
     )
-    discriminator = _tanh_mlp(2 * state_dim, 64, 1, orthogonal=False)
+    target_actor.normalizer = target_critic.normalizer = actor.normalizer
     actor_optimizer = torch.optim.Adam(actor.parameters(), lr=g.actor_lr, eps=1e-5, fused=True)
     critic_optimizer = torch.optim.Adam(critic.parameters(), lr=g.critic_lr, eps=1e-5, fused=True)
-    disc_optimizer = torch.optim.Adam(discriminator.parameters(), lr=g.discriminator_lr, fused=True)
     target_parameters = [*target_actor.parameters(), *target_critic.parameters()]
     source_parameters = [*actor.parameters(), *critic.parameters()]
+    if imitation:
+        discriminator = _mlp(2 * state_dim, 1, 64, 2, "tanh", orthogonal=False)
+        disc_optimizer = torch.optim.Adam(discriminator.parameters(), lr=g.discriminator_lr, fused=True)
     explorer = Explorer(actor, g.random_steps, g.random_probability, g.action_noise)
     replay = EpisodeReplay(g.buffer_size, state_dim, action_dim)
     staged = EpisodeReplay(config.num_envs * config.max_steps, state_dim, action_dim)  # episodes in progress
     lengths = torch.zeros(config.num_envs, dtype=torch.long)  # steps staged per copy
     copies = torch.arange(config.num_envs)
 
-    def disc_reward(states: torch.Tensor, next_states: torch.Tensor) -> torch.Tensor:
+    def rewards_and_continuing(batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        if not imitation:
+            return success_targets(config.task, batch)
         with torch.no_grad():
-            return torch.log(torch.sigmoid(discriminator(torch.cat([states, next_states], 1))[:, 0]) + 1e-20)
+            logits = discriminator(torch.cat([batch["states"], batch["next_states"]], 1))[:, 0]
+        success = reached(config.task, batch["next_states"])
+        return success + g.reward_weight * torch.log(torch.sigmoid(logits) + 1e-20), (~batch["terminated"]).float()
 
     def policy_step() -> dict[str, float]:
         batch = replay.sample(
@@ -244,26 +352,29 @@ def train_goalgail(
             g.relabel_probability,
             run.generator,
         )
-        rewards = reached(config.task, batch["next_states"]) + g.reward_weight * disc_reward(
-            batch["states"], batch["next_states"]
-        )
+        if g.normalize_obs:
+            actor.normalizer.update(batch["states"])
+        rewards, continuing = rewards_and_continuing(batch)
         with torch.no_grad():
-            next_q = target_critic(torch.cat([batch["next_states"], target_actor(batch["next_states"])], 1))[:, 0]
-            targets = rewards + g.gamma * (~batch["terminated"]).float() * next_q
-        q = critic(torch.cat([batch["states"], batch["actions"]], 1))[:, 0]
+            next_q = target_critic(batch["next_states"], target_actor(batch["next_states"]))
+            targets = rewards + g.gamma * continuing * next_q
+        q = critic(batch["states"], batch["actions"])
         critic_loss = F.mse_loss(q, targets)
         critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.backward()
         nn.utils.clip_grad_norm_(critic.parameters(), 0.5)
         critic_optimizer.step()
-        actor_loss = -critic(torch.cat([batch["states"], actor(batch["states"])], 1)).mean()
+        actions = actor(batch["states"])
+        actor_loss = -critic(batch["states"], actions).mean()
+        if g.action_penalty:
+            actor_loss = actor_loss + g.action_penalty * (actions**2).mean()
         actor_optimizer.zero_grad(set_to_none=True)
         actor_loss.backward()  # the critic's gradients from here are cleared at its next step
         nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
         actor_optimizer.step()
         with torch.no_grad():  # soft target updates, all parameters at once
             torch._foreach_lerp_(target_parameters, source_parameters, g.tau)
-        return {"losses/critic": critic_loss.item(), "losses/actor": actor_loss.item(), "goalgail/q": q.mean().item()}
+        return {"losses/critic": critic_loss.item(), "losses/actor": actor_loss.item(), "ddpg/q": q.mean().item()}
 
     def discriminator_step() -> dict[str, float]:
         e = torch.randint(len(expert.states), (g.discriminator_batch,), generator=run.generator)
@@ -291,16 +402,28 @@ def train_goalgail(
             "discriminator/agent_accuracy": (logits[len(e) :] < 0).float().mean().item(),
         }
 
+    updates = {"policy": (policy_step, g.policy_updates_per_step)}  # per environment step
+    if imitation:
+        updates["discriminator"] = (discriminator_step, g.discriminator_updates_per_step)
     batched_steps = config.total_steps // config.num_envs
     logs = StepLogs()
-    credit = {"policy": 0.0, "discriminator": 0.0}  # updates owed, at the rates per environment step
+    credit = {name: 0.0 for name in updates}  # updates owed, at the rates per environment step
 
     def parts() -> dict[str, Any]:  # what resuming needs (resume.py), in a fixed order
         networks = {"actor": actor, "critic": critic, "target_actor": target_actor, "target_critic": target_critic}
         optimizers = {"actor_optimizer": actor_optimizer, "critic_optimizer": critic_optimizer}
-        learning = {"discriminator": discriminator, "disc_optimizer": disc_optimizer, "explorer": explorer}
+        learning = {"discriminator": discriminator, "disc_optimizer": disc_optimizer} if imitation else {}
         buffers = {"replay": replay, "staged": staged, "lengths": lengths, "credit": credit, "logs": logs}
-        return {"env": env, "obs": obs, **networks, **optimizers, **learning, **buffers, "generator": run.generator}
+        return {
+            "env": env,
+            "obs": obs,
+            **networks,
+            **optimizers,
+            **learning,
+            "explorer": explorer,
+            **buffers,
+            "generator": run.generator,
+        }
 
     resumed = parts()
     done = resume_point(run, resumed)
@@ -311,7 +434,7 @@ def train_goalgail(
     bar = tqdm(
         total=batched_steps * config.num_envs,
         initial=done * config.num_envs,
-        desc=f"goalgail {config.task}",
+        desc=f"{config.method} {config.task}",
         unit="step",
         unit_scale=True,
         disable=not progress,
@@ -337,9 +460,8 @@ def train_goalgail(
             lengths[rollout.dones[0]] = 0
             logs.count(rollout)
             if len(replay):
-                credit["policy"] += config.num_envs * g.policy_updates_per_step
-                credit["discriminator"] += config.num_envs * g.discriminator_updates_per_step
-                for name, update in (("policy", policy_step), ("discriminator", discriminator_step)):
+                for name, (update, rate) in updates.items():
+                    credit[name] += config.num_envs * rate
                     while credit[name] >= 1:
                         credit[name] -= 1
                         logs.add(update())
@@ -347,6 +469,7 @@ def train_goalgail(
         if evaluate_if_due(run, actor, config, step, logs, parts):
             break
     bar.close()
-    result = run.finish(actor, {"critic": critic.state_dict(), "discriminator": discriminator.state_dict()})
+    extras = {"critic": critic.state_dict(), **({"discriminator": discriminator.state_dict()} if imitation else {})}
+    result = run.finish(actor, extras)
     remove_resume_state(run.out)
     return result

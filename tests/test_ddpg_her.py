@@ -1,0 +1,107 @@
+"""DDPG + HER on the task's success (``--method ddpg-her``, HAND ROTATE's expert trainer): HAND's
+hindsight goals, the success targets, the state normaliser, and a run through the CLI."""
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from helpers import REPO_ROOT
+
+from goalprox_tutorial.baselines.goalgail import (
+    DeterministicActor,
+    StateNormalizer,
+    reached,
+    relabel,
+    success_targets,
+)
+from goalprox_tutorial.config import HERConfig
+from goalprox_tutorial.tasks import hand, make_env
+
+
+def hand_states(n: int, seed: int) -> np.ndarray:
+    """HAND states (n, 68) of the first steps of random-action episodes."""
+    env = make_env("hand_rotate", num_envs=n, noise=0.0)
+    obs, _ = env.reset(seed=seed)
+    obs, *_ = env.step(np.random.default_rng(seed).uniform(-1, 1, (n, 20)))
+    return obs
+
+
+def test_hand_goals_become_the_future_block_rotation():
+    states = hand_states(4, seed=1)
+    future = states[::-1].copy()  # other copies' blocks as the "future"
+    relabelled = relabel("hand_rotate", torch.as_tensor(states), torch.as_tensor(future)).numpy()
+    np.testing.assert_array_equal(relabelled[:, 64:68], future[:, 57:61])
+    np.testing.assert_array_equal(np.delete(relabelled, np.s_[64:68], axis=1), np.delete(states, np.s_[64:68], axis=1))
+    on_goal = relabel("hand_rotate", torch.as_tensor(states), torch.as_tensor(states))
+    assert reached("hand_rotate", on_goal).tolist() == [1.0] * 4
+    assert reached("hand_rotate", torch.as_tensor(states)).tolist() == [0.0] * 4  # a turn of pi/3 or more to go
+
+
+def test_hand_reached_is_the_tasks_rotation_test():
+    rng = np.random.default_rng(0)
+    states = np.tile(hand_states(1, seed=2), (2000, 1))
+    goal = rng.normal(size=(2000, 4))
+    goal /= np.linalg.norm(goal, axis=1, keepdims=True)
+    block = goal + rng.normal(scale=0.04, size=(2000, 4))  # close to the goal: errors around the threshold
+    block /= np.linalg.norm(block, axis=1, keepdims=True)
+    states[:, 57:61], states[:, 64:68] = block, goal
+    expected = hand.rotation_error(block, goal) < hand.ROTATION_THRESHOLD
+    assert 0.2 < expected.mean() < 0.8
+    np.testing.assert_array_equal(reached("hand_rotate", torch.as_tensor(states)).numpy(), expected.astype(np.float32))
+
+
+def test_success_ends_the_goals_episode():
+    states = torch.tensor([[0.0, 0.0, 0, 0, 5.0, 5.0]] * 3)
+    next_states = torch.tensor([[5.0, 5.2, 0, 0, 5.0, 5.0], [1.0, 1.0, 0, 0, 5.0, 5.0], [1.0, 1.0, 0, 0, 5.0, 5.0]])
+    batch = {"states": states, "next_states": next_states, "terminated": torch.tensor([False, False, True])}
+    rewards, continuing = success_targets("maze2d", batch)
+    assert rewards.tolist() == [1.0, 0.0, 0.0] and continuing.tolist() == [0.0, 1.0, 0.0]
+
+
+def test_the_normalizer_scales_by_the_running_statistics_and_clips():
+    norm = StateNormalizer(3)
+    data = torch.tensor(np.random.default_rng(0).normal([1.0, -2.0, 0.0], [2.0, 0.5, 0.0], size=(500, 3)))
+    norm.update(data[:200])
+    norm.update(data[200:])
+    np.testing.assert_allclose(norm.mean.numpy(), data.mean(0).numpy(), rtol=1e-6)
+    np.testing.assert_allclose(norm.std.numpy()[:2], data.std(0, unbiased=False).numpy()[:2], rtol=1e-5)
+    assert norm.std[2] == pytest.approx(0.01)  # a constant entry is divided by 0.01, not by 0
+    out = norm(torch.stack([data.mean(0), torch.tensor([100.0, -2.0, 0.0])]).float())
+    assert out[0].abs().max() < 1e-5 and out[1, 0] == 5.0
+    actor = DeterministicActor(3, 2, HERConfig())
+    assert {"normalizer.mean", "normalizer.std"} <= set(actor.state_dict())  # the expert keeps its statistics
+
+
+def test_cli_trains_ddpg_her_on_hand_without_demonstrations(tmp_path):
+    flags = ["--total-steps", "2048", "--num-envs", "8", "--num-steps", "16", "--eval-interval", "8"]
+    done = subprocess.run(
+        [sys.executable, "-m", "goalprox_tutorial", "train", "--task", "hand_rotate", "--method", "ddpg-her"]
+        + [*flags, "--noise", "0", "--her-batch-size", "32", "--her-policy-updates-per-step", "0.25"]
+        + ["--eval-episodes", "4", "--torch-threads", "1", "--out", str(tmp_path), "--quiet"],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert [int(float(r["env_steps"])) for r in rows] == [0, 1024, 2048]
+    assert rows[-1]["losses/critic"] != "" and "discriminator/loss" not in rows[-1]
+    checkpoint = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert set(checkpoint) >= {"policy", "critic"} and "discriminator" not in checkpoint
+    assert checkpoint["policy"]["normalizer.count"] > 0
+
+
+def test_ddpg_her_refuses_a_task_without_goals():
+    done = subprocess.run(
+        [sys.executable, "-m", "goalprox_tutorial", "train", "--method", "ddpg-her", "--out", "-", "--quiet"],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode != 0 and "ddpg-her needs a goal-conditioned task" in done.stderr
+    assert "Traceback" not in done.stderr
