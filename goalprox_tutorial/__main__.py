@@ -38,7 +38,7 @@ from goalprox_tutorial.config import CHOICES, SECTIONS, field_help
 from goalprox_tutorial.demos import ANT_EXPERT, GAIT_FILE, HAND_EXPERT, collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
 from goalprox_tutorial.experts import HAND_CHECK_SEED, evaluate_hand_gaits, search_hand_gait
-from goalprox_tutorial.tasks import TASKS, hand
+from goalprox_tutorial.tasks import TASKS, fetch, hand
 from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train, trained_expert
 
 _NOT_FLAGS = ("settings_of",)  # set by TrainConfig.for_task
@@ -75,6 +75,7 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
         max_steps=args.max_steps,
         noise=args.noise,
         expert=expert,
+        state_layout=args.state_layout,
     )
     directory = save_demos(demos, args.out)
     print(
@@ -298,6 +299,12 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: the committed demonstrations', FETCH 1, ANT REACH 0)",
     )
     demos.add_argument("--num-demos", type=int, default=None, help="(default: the task's, Table 1)")
+    demos.add_argument(
+        "--state-layout",
+        choices=sorted(fetch.STATE_LAYOUTS),
+        default=None,
+        help="FETCH: the paper's state (default) or the authors' code's (train --state-layout authors reads these)",
+    )
     demos.add_argument("--seed", type=int, default=0)
     demos.add_argument("--max-steps", type=int, default=None, help="episode length (task default)")
     demos.add_argument("--out", required=True, help="directory to write demos.npz and metadata.json")

@@ -24,7 +24,7 @@ from goalprox_tutorial.fieldhelp import document_fields, field_help  # noqa: F40
 from goalprox_tutorial.networks import ENCODERS
 from goalprox_tutorial.ppo import ADVANTAGE_SCOPES, POLICY_HEADS, PPOConfig
 from goalprox_tutorial.presets import FAST, PRESET_TASKS, PRESETS, TASK_DEFAULTS
-from goalprox_tutorial.tasks import TASKS, get_task
+from goalprox_tutorial.tasks import TASKS, fetch, get_task
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 DISCRIMINATOR_METHODS = ("gaifo-s", "gaifo", "gail")  # reward sources in baselines/discriminators.py
@@ -207,7 +207,10 @@ class TrainConfig:
     method: str = "goalprox"
     coverage: float = 0.25  # NAVIGATION, MAZE2D: of the demonstrations; training and evaluation use 1.0
     noise: float = 1.0  # FETCH: factor of the training and evaluation episodes; demonstrations use 1.0
-    demos: str = ""  # demonstration directory; "" = data/demos/<task>_<setting of the demonstrations>
+    demos: str = ""  # demonstration directory; "" = data/demos/<task>_<setting of the demonstrations>[_<layout>]
+    # FETCH's state: "paper" (the paper's text: goal - object, gripper - object, joints) or "authors"
+    # (their code's absolute positions, fetch.AUTHORS_STATE_LAYOUT; demonstrations collected with it)
+    state_layout: str = "paper"
     seed: int = 0  # of the networks, the sampling and the training environments
     total_steps: int = 2_000_000  # environment steps
     # PPO's learning rate decays linearly to 0 over this many steps (0 = over total_steps). The
@@ -318,14 +321,16 @@ class TrainConfig:
         max_steps = self.max_steps
         if evaluation:
             max_steps = self.eval_max_steps or get_task(self.task).default_max_steps
-        return {"max_steps": max_steps, **knob}
+        layout = {} if self.state_layout == "paper" else {"state_layout": self.state_layout}
+        return {"max_steps": max_steps, **knob, **layout}
 
     def demos_path(self) -> Path:
         if self.demos:
             return Path(self.demos)
         spec = get_task(self.task)
         demonstrated = getattr(self, self.knob) if spec.demo_setting is None else spec.demo_setting
-        return PACKAGE_ROOT / "data" / "demos" / f"{self.task}_{setting_name(self.knob, demonstrated)}"
+        layout = "" if self.state_layout == "paper" else f"_{self.state_layout}"
+        return PACKAGE_ROOT / "data" / "demos" / f"{self.task}_{setting_name(self.knob, demonstrated)}{layout}"
 
     def validate(self) -> None:
         """Raise ``ValueError`` for the first bad setting: one line naming the field and what it may be."""
@@ -341,6 +346,11 @@ class TrainConfig:
             if name == other and value != default:
                 raise ValueError(f"{self.task} has no {other} knob (its knob is {spec.knob}); got {other}={value}")
         spec.check_setting(getattr(self, spec.knob))
+        if self.state_layout != "paper" and self.state_layout not in (spec.state_layouts or {}):
+            raise ValueError(
+                f"state_layout {self.state_layout!r} is not one of {self.task}'s: "
+                f"{list(spec.state_layouts or ['paper'])}"
+            )
         if self.proximity.action_input and self.proximity.agent_data != "acted":
             raise ValueError(
                 "proximity.action_input needs proximity.agent_data='acted' (the actions of the states acted in)"
@@ -367,6 +377,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "task": tuple(TASKS),
     "method": METHODS,
     "precision": PRECISIONS,
+    "state_layout": tuple(fetch.STATE_LAYOUTS),
     "policy.encoder": ENCODERS,
     "policy.heads": POLICY_HEADS,
     "ppo.advantage_scope": ADVANTAGE_SCOPES,

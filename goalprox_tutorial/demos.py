@@ -46,7 +46,7 @@ from goalprox_tutorial.experts import (
     maze_expert_actions,
     shortest_distances,
 )
-from goalprox_tutorial.tasks import get_task, make_env
+from goalprox_tutorial.tasks import fetch, get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
 ANT_EXPERT = PACKAGE_ROOT / "data" / "experts" / "ant_reach"  # a finished task-reward run (README: the experts)
@@ -131,10 +131,12 @@ def expert_policy(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray]
             "expert": "cell_shortest_path_pd_waypoints",
             "expert_noise": MAZE_EXPERT_NOISE,
         }
-    if task == "fetch_push":
-        return fetch_push_expert_actions, {"expert": "scripted_push_from_behind"}
-    if task == "fetch_pick":
-        return fetch_pick_expert_actions, {"expert": "scripted_grasp_and_carry"}
+    if task in ("fetch_push", "fetch_pick"):
+        scripted = fetch_push_expert_actions if task == "fetch_push" else fetch_pick_expert_actions
+        name = "scripted_push_from_behind" if task == "fetch_push" else "scripted_grasp_and_carry"
+        if env.state_layout == "authors":  # the scripts read the paper's relative vectors
+            return (lambda obs: scripted(fetch.paper_view(obs))), {"expert": name}
+        return scripted, {"expert": name}
     if task == "ant_reach":
         raise ValueError(
             "ANT REACH's expert is a trained policy: collect_demos(..., expert=training.trained_expert(ANT_EXPERT)), "
@@ -189,6 +191,7 @@ def collect_demos(
     max_steps: int | None = None,
     noise: float | None = None,
     expert: tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]] | None = None,
+    state_layout: str | None = None,
 ) -> Demonstrations:
     """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``
     (NAVIGATION, MAZE2D) or ``noise`` (FETCH, ANT REACH; default the task's ``demo_setting``,
@@ -199,7 +202,8 @@ def collect_demos(
     kept, in seed order, until there are ``num_demos`` (NAVIGATION's BFS expert is optimal, so
     there a failure is an error). Every trajectory ends at its goal. ``expert`` (a function
     obs -> actions and its description) replaces the task's own (``expert_policy``); ANT REACH's
-    is a trained policy, ``training.trained_expert(ANT_EXPERT)``.
+    is a trained policy, ``training.trained_expert(ANT_EXPERT)``. ``state_layout`` (FETCH: "paper"
+    or "authors", ``fetch.STATE_LAYOUTS``; None = the task's default) is the environments'.
     """
     spec = get_task(task)
     check_int("num_demos", num_demos, 1)
@@ -209,7 +213,9 @@ def collect_demos(
     knob = (
         {"coverage": coverage} if spec.knob == "coverage" else {"noise": spec.demo_setting if noise is None else noise}
     )
-    env = make_env(task, num_envs=num_demos, max_steps=max_steps, **knob, **spec.demo_params)
+    layout = {} if state_layout is None else {"state_layout": state_layout}
+    spec.layout_for(layout)  # a clear error for a layout the task does not have
+    env = make_env(task, num_envs=num_demos, max_steps=max_steps, **knob, **spec.demo_params, **layout)
     kept_obs: list[np.ndarray] = []
     kept_actions: list[np.ndarray] = []
     played = 0
@@ -230,11 +236,12 @@ def collect_demos(
         "seed": int(seed),
         **description,
         "episodes_played": played,
-        "state_layout": list(spec.state_layout),
+        "state_layout": list(spec.layout_for(env.params)),
         "command": (
             f"python -m goalprox_tutorial demos --task {task} --{spec.knob} {next(iter(knob.values())):g} "
             f"--num-demos {num_demos} --seed {seed}"
             + ("" if max_steps == spec.default_max_steps else f" --max-steps {max_steps}")
+            + ("" if state_layout is None else f" --state-layout {state_layout}")
         ),
     }
     return Demonstrations(kept_obs[:num_demos], kept_actions[:num_demos], metadata)
@@ -370,10 +377,9 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
             f"{directory}: states of shape {observations.shape[1:]}, expected {expected_shape} "
             f"for task {metadata['task']!r}"
         )
-    if "state_layout" in metadata and list(metadata["state_layout"]) != list(spec.state_layout):
-        raise DemoFileError(
-            f"{directory}: states laid out as {metadata['state_layout']}, expected {list(spec.state_layout)}"
-        )
+    layout = spec.layout_for(metadata["params"])  # FETCH: the paper's or the authors' (its params say which)
+    if "state_layout" in metadata and list(metadata["state_layout"]) != list(layout):
+        raise DemoFileError(f"{directory}: states laid out as {metadata['state_layout']}, expected {list(layout)}")
     _check_lengths(directory, lengths, metadata)
     if observations.shape[0] != (lengths + 1).sum() or len(lengths) != metadata["num_demos"]:
         raise DemoFileError(f"{directory}: lengths do not add up to the stored observations")

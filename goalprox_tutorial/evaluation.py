@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode
 
-from goalprox_tutorial.tasks import make_env
+from goalprox_tutorial.tasks import fetch, make_env
 
 EVAL_SEED_START = 1_000_000  # far from training seeds (run seed * 10_000 + env index) and demo seeds
 DEFAULT_EVAL_EPISODES = 200
@@ -162,6 +162,7 @@ class FetchPickProbe:
         self.lifted = {lift: np.zeros(episodes, dtype=bool) for lift in self.LIFTS}
 
     def __call__(self, env: Any, obs: np.ndarray, running: np.ndarray) -> None:
+        obs = obs if env.state_layout == "paper" else fetch.paper_view(obs)  # fetch.STATE_LAYOUT's entries
         near = (np.linalg.norm(obs[:, 3:6], axis=1) < self.REACH) & running  # gripper - object
         self.reached |= near
         self.open_at_block |= near & (obs[:, 14:16].min(axis=1) > self.OPEN)  # right and left finger

@@ -62,7 +62,8 @@ FAST: dict[str, Any] = {"total_steps": 300_000, "eval_interval": 6, "eval_episod
 # Runs with a preset are the variant ``<method>+<preset>`` in the results layout. "authors" is
 # NAVIGATION's protocol (its 100-step episodes); other tasks refuse it. The other presets are the
 # paper's ablations of goal proximity (Figures 8-10), one setting each, for every task.
-PRESET_TASKS = {"authors": ("navigation",)}  # presets not named here apply to every task
+# "authors-state" is FETCH's state as the authors' code had it (absolute positions, no arm joints)
+PRESET_TASKS = {"authors": ("navigation",), "authors-state": ("fetch_push", "fetch_pick")}  # others: every task
 PRESETS: dict[str, dict[str, Any]] = {
     "no-online": {"proximity": {"online_update": False}},  # offline proximity only: Eq. 1, never Eq. 2
     "no-uncertainty": {"proximity": {"uncertainty_coef": 0.0}},  # lambda = 0 in Eq. 5
@@ -71,6 +72,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "ranking": {"proximity": {"loss": "ranking"}},  # Eq. 6 instead of regression to delta^(T - t)
     "action-input": {"proximity": {"action_input": True}},  # f(s, a): proximity of the state and the action
     "spectral-norm": {"discriminator": {"spectral_norm": True}},  # D's layers spectrally normalised (Figure 10)
+    "authors-state": {"state_layout": "authors"},  # FETCH: fetch.AUTHORS_STATE_LAYOUT, its own demonstrations
     # Figure 9: the discount of the labels delta^(T - t) (0.95 is the default)
     **{f"delta{delta}": {"proximity": {"delta": delta}} for delta in (0.8, 0.9, 0.99)},
     "authors": {

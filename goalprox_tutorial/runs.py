@@ -214,6 +214,12 @@ def load_training_demos(config: TrainConfig) -> Demonstrations:
             f"{config.demos_path()} holds demonstrations at {knob} "
             f"{demos.metadata['params'].get(knob)}, expected {expected}"
         )
+    layout = demos.metadata["params"].get("state_layout", "paper")
+    if layout != config.state_layout:
+        raise ValueError(
+            f"{config.demos_path()} holds demonstrations in the {layout!r} state layout, "
+            f"expected {config.state_layout!r}"
+        )
     return demos
 
 

@@ -55,6 +55,57 @@ def test_state_layout_is_relative_positions_and_joints_without_velocities(task):
     assert names[0] == "torso_lift" and names[-2:] == ["r_gripper_finger", "l_gripper_finger"]
 
 
+@pytest.mark.parametrize("task", VARIANTS)
+def test_the_authors_layout_is_absolute_positions_fingers_block_rotation_and_goal(task):
+    env = fe.FetchVecEnv(task, 4, seed=1, state_layout="authors")
+    paper = fe.FetchVecEnv(task, 4, seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        action = rng.uniform(-1, 1, (4, env.variant.action_dim))
+        obs, *_ = env.step(action)
+        paper_obs, *_ = paper.step(action)
+    assert obs.shape == (4, 16) and obs.dtype == np.float32 and len(fe.AUTHORS_STATE_LAYOUT) == 16
+    np.testing.assert_allclose(obs[:, 0:3], env.gripper_pos, atol=1e-6)
+    np.testing.assert_allclose(obs[:, 3:6], env.object_pos, atol=1e-6)
+    np.testing.assert_allclose(obs[:, 6:9], env.object_pos - env.gripper_pos, atol=1e-6)
+    np.testing.assert_allclose(obs[:, 13:16], env.goal, atol=1e-6)
+    np.testing.assert_allclose(obs[:, 9:11], paper_obs[:, 14:16], atol=1e-6)  # the same physics, seen twice
+    quat = env.states[:, env.physics.object_qpos + 3 : env.physics.object_qpos + 7]
+    np.testing.assert_allclose(obs[:, 11:13], gymnasium_robotics.utils.rotations.quat2euler(quat)[:, :2], atol=1e-6)
+    view = fe.paper_view(obs)  # what the scripted experts read
+    np.testing.assert_allclose(view[:, [0, 1, 2, 3, 4, 5, 14, 15]], paper_obs[:, [0, 1, 2, 3, 4, 5, 14, 15]], atol=1e-5)
+    assert env.params["state_layout"] == "authors" and "state_layout" not in paper.params
+    with pytest.raises(ValueError, match="unknown FETCH state_layout 'joints'"):
+        fe.FetchVecEnv(task, 1, state_layout="joints")
+
+
+@pytest.mark.parametrize("task, count", [("fetch_push", 664), ("fetch_pick", 1000)])
+def test_the_authors_layout_demos_are_the_same_episodes(task, count):
+    demos = load_demos(DEMOS_ROOT / f"{task}_noise1.0_authors", task=task)
+    paper = load_demos(DEMOS_ROOT / f"{task}_noise1.0", task=task)
+    assert len(demos) == count and demos.metadata["state_layout"] == list(fe.AUTHORS_STATE_LAYOUT)
+    assert demos.metadata["params"]["state_layout"] == "authors"
+    np.testing.assert_array_equal(demos.lengths, paper.lengths)
+    for states, reference in zip(demos.observations[:50], paper.observations[:50]):
+        np.testing.assert_allclose(fe.paper_view(states)[:, 0:6], reference[:, 0:6], atol=1e-5)
+
+
+def test_a_run_refuses_demos_of_the_other_layout():
+    from goalprox_tutorial.config import TrainConfig
+    from goalprox_tutorial.runs import load_training_demos
+
+    config = TrainConfig.for_task("fetch_pick", demos=str(DEMOS_ROOT / "fetch_pick_noise1.0_authors"))
+    with pytest.raises(ValueError, match="in the 'authors' state layout, expected 'paper'"):
+        load_training_demos(config)
+    authors = TrainConfig.for_task("fetch_pick", preset="authors-state")
+    assert (
+        authors.method_name == "goalprox+authors-state" and authors.demos_path().name == "fetch_pick_noise1.0_authors"
+    )
+    assert len(load_training_demos(authors)) == 1000
+    with pytest.raises(ValueError, match="preset 'authors-state' is defined for"):
+        TrainConfig.for_task("maze2d", preset="authors-state")
+
+
 def test_gripper_motion_matches_gymnasium_robotics():
     env = fe.FetchVecEnv("fetch_pick", 1, seed=0)
     reference = gym.make("FetchPickAndPlace-v4").unwrapped
@@ -140,8 +191,9 @@ def test_committed_fetch_demos(task, count):
 
 
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
-def test_cli_regenerates_the_committed_push_set_byte_for_byte(tmp_path):
-    reference = DEMOS_ROOT / "fetch_push_noise1.0"
+@pytest.mark.parametrize("name", ["fetch_push_noise1.0", "fetch_pick_noise1.0_authors"])
+def test_cli_regenerates_the_committed_sets_byte_for_byte(tmp_path, name):
+    reference = DEMOS_ROOT / name
     meta = json.loads((reference / METADATA_FILE).read_text())
     done = subprocess.run(
         [sys.executable, *meta["command"].split()[1:], "--out", str(tmp_path / "regen")],
@@ -227,3 +279,7 @@ def test_the_pick_probe_sees_the_expert_reach_open_and_lift_and_a_still_arm_do_n
     still = FetchPickProbe(20, physics("fetch_pick").block_height)
     assert goal_completion(_Scripted(lambda s: np.zeros((len(s), 4))), "fetch_pick", params, 20, True, 0, still) == 0
     assert set(still.logs().values()) == {0.0}  # the block starts 10 cm from the gripper and stays on the table
+    authors = FetchPickProbe(20, physics("fetch_pick").block_height)  # the same episodes in the authors' layout
+    expert = _Scripted(lambda s: fetch_pick_expert_actions(fe.paper_view(s)))
+    assert goal_completion(expert, "fetch_pick", {**params, "state_layout": "authors"}, 20, True, 0, authors) == success
+    assert authors.logs() == logs

@@ -330,9 +330,10 @@ def test_every_committed_set_loads_unchanged(name):
         np.testing.assert_array_equal(np.concatenate(demos.observations), archive["observations"])
         np.testing.assert_array_equal(np.concatenate(demos.actions), archive["actions"])
         np.testing.assert_array_equal(demos.lengths, archive["lengths"])
-    # the committed metadata.json has no metadata_sha256 entry: checked through LEGACY_METADATA_SHA256
-    assert "metadata_sha256" not in meta
-    assert LEGACY_METADATA_SHA256[meta["sha256"][:16]] == metadata_sha256(meta)
+    # sets written before metadata_sha256 existed are checked through LEGACY_METADATA_SHA256, later ones carry it
+    recorded = meta.get("metadata_sha256", LEGACY_METADATA_SHA256.get(meta["sha256"][:16]))
+    assert recorded == metadata_sha256(meta)
+    assert ("metadata_sha256" in meta) != (meta["sha256"][:16] in LEGACY_METADATA_SHA256)
 
 
 def _arrays(directory: Path) -> dict[str, np.ndarray]:

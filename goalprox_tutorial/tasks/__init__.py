@@ -29,6 +29,8 @@ class TaskSpec:
     (a clear error, or the value as a float), ``demo_setting`` the value the committed
     demonstrations were collected at (None: at the run's own, as NAVIGATION's and MAZE2D's coverage).
     ``first_invalid_state`` (or None) checks states against the task's encoding beyond their shape.
+    ``state_layouts`` (FETCH) names other layouts of the same shape, chosen by the environment
+    parameter ``state_layout``; ``layout_for`` gives the layout of an environment's parameters.
     """
 
     name: str
@@ -47,6 +49,18 @@ class TaskSpec:
     # states (T, *state_shape), final (T,) bool -> (index, reason) of the first state that breaks the
     # task's encoding, or None; demonstrations are checked with it on load (NAVIGATION's one-hot grid)
     first_invalid_state: Callable[[np.ndarray, np.ndarray], tuple[int, str] | None] | None = None
+    state_layouts: dict[str, tuple[str, ...]] | None = None
+
+    def layout_for(self, params: dict[str, Any]) -> tuple[str, ...]:
+        """The state layout of an environment with ``params`` (its ``state_layout``, if any)."""
+        name = params.get("state_layout")
+        if name is None:
+            return self.state_layout
+        if not self.state_layouts or name not in self.state_layouts:
+            raise ValueError(
+                f"{self.name} has no state_layout {name!r}; expected one of {list(self.state_layouts or {})}"
+            )
+        return self.state_layouts[name]
 
     @property
     def discrete(self) -> bool:
@@ -105,6 +119,7 @@ TASKS: dict[str, TaskSpec] = {
             demo_setting=1.0,
             make_vec=functools.partial(fetch.FetchVecEnv, name),
             make_single=functools.partial(fetch.FetchEnv, name),
+            state_layouts=fetch.STATE_LAYOUTS,
         )
         for (name, variant), num_demos in zip(fetch.VARIANTS.items(), (664, 1000))  # Table 1
     },
@@ -153,7 +168,7 @@ def make_env(name: str, num_envs: int = 1, seed: int | None = None, **params: An
     """A batched environment of task ``name`` with ``num_envs`` copies.
 
     ``params`` are the task's own (``max_steps``; ``coverage`` for NAVIGATION and MAZE2D,
-    ``noise`` for FETCH, ANT REACH and HAND ROTATE). With ``seed`` the copies are seeded
+    ``noise`` for FETCH, ANT REACH and HAND ROTATE; FETCH's ``state_layout``). With ``seed`` the copies are seeded
     ``seed, seed + 1, ...`` and already reset.
     """
     return get_task(name).make_vec(num_envs=num_envs, seed=seed, **params)

@@ -12,7 +12,10 @@ reset to 0 after every step, as gymnasium-robotics does).
 State (16,) float32, ``STATE_LAYOUT``, without velocities (the paper found that better for every
 learning-from-observation method): goal - object (3), gripper - object (3), and 10 robot joint
 positions: torso lift, the 7 arm joints (shoulder pan ... wrist roll) and the right and left
-finger.
+finger -- the paper's text. ``state_layout="authors"`` gives the authors' code's state instead
+(their ``EasyObsFetchWrapper``, ``AUTHORS_STATE_LAYOUT``, also 16 values): gripper, block and
+block - gripper positions (absolute, world frame), the two fingers, the block's rotation about x
+and y (Euler angles, as gymnasium-robotics reports it), and the goal; no arm joints.
 
 Episodes (the authors' code): the block starts 0.10 m to the +y side of the gripper's start, in
 a box of x in [-0.05, 0.05] and y in [0, 0.04] scaled by the noise factor; the goal lies 0.10 m to
@@ -63,7 +66,18 @@ STATE_LAYOUT = (
     "gripper_minus_object_z",
     *(name.removeprefix("robot0:").removesuffix("_joint") for name in ROBOT_JOINTS),
 )
-STATE_SHAPE = (len(STATE_LAYOUT),)  # (16,)
+AUTHORS_STATE_LAYOUT = (
+    *(f"gripper_{c}" for c in "xyz"),
+    *(f"object_{c}" for c in "xyz"),
+    *(f"object_minus_gripper_{c}" for c in "xyz"),
+    "r_gripper_finger",
+    "l_gripper_finger",
+    "object_rotation_x",
+    "object_rotation_y",
+    *(f"goal_{c}" for c in "xyz"),
+)
+STATE_LAYOUTS = {"paper": STATE_LAYOUT, "authors": AUTHORS_STATE_LAYOUT}
+STATE_SHAPE = (len(STATE_LAYOUT),)  # (16,), both layouts
 SUCCESS_DISTANCE = 0.05
 NOISE_FACTORS = (1.0, 1.25, 1.75, 2.0)
 OFFSET = 0.10  # block at +y, goal at -y of the gripper's start (metres)
@@ -89,6 +103,24 @@ VARIANTS = {
     "fetch_push": Variant("fetch_push", "FetchPush-v4", 3, 60, True, 0.0),
     "fetch_pick": Variant("fetch_pick", "FetchPickAndPlace-v4", 4, 50, False, 0.15),
 }
+
+
+def validate_state_layout(state_layout: str) -> str:
+    """Return ``state_layout`` if it names one of ``STATE_LAYOUTS``, else raise."""
+    if state_layout not in STATE_LAYOUTS:
+        raise ValueError(f"unknown FETCH state_layout {state_layout!r}; expected one of {list(STATE_LAYOUTS)}")
+    return state_layout
+
+
+def paper_view(states: np.ndarray) -> np.ndarray:
+    """States (N, 16) of ``AUTHORS_STATE_LAYOUT`` as ``STATE_LAYOUT`` for the scripted experts, which
+    read goal - object, gripper - object and the fingers only (the other arm joints are left 0)."""
+    states = np.asarray(states, dtype=np.float64)
+    view = np.zeros_like(states)
+    view[:, 0:3] = states[:, 13:16] - states[:, 3:6]
+    view[:, 3:6] = -states[:, 6:9]
+    view[:, 14:16] = states[:, 9:11]
+    return view
 
 
 def validate_noise(noise: float) -> float:
@@ -211,6 +243,7 @@ class FetchVecEnv(BatchedTaskEnv):
         max_steps: int | None = None,
         seed: int | None = None,
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
+        state_layout: str = "paper",
     ) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"unknown Fetch variant {variant!r}; expected one of {list(VARIANTS)}")
@@ -220,13 +253,16 @@ class FetchVecEnv(BatchedTaskEnv):
         super().__init__(num_envs, max_steps, state_box(STATE_SHAPE), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
         self.physics = physics(variant)
+        self.state_layout = validate_state_layout(state_layout)
         if seed is not None:
             self.reset(seed=seed)
 
     @property
     def params(self) -> dict[str, Any]:
-        """The parameters that define this task, as stored with demonstrations."""
-        return {"noise": self.noise, "max_steps": self.max_steps, "success_distance": SUCCESS_DISTANCE}
+        """The parameters that define this task, as stored with demonstrations (``state_layout``
+        only when it is not the paper's)."""
+        layout = {} if self.state_layout == "paper" else {"state_layout": self.state_layout}
+        return {"noise": self.noise, "max_steps": self.max_steps, "success_distance": SUCCESS_DISTANCE, **layout}
 
     def _allocate(self) -> None:
         p = self.physics
@@ -258,11 +294,25 @@ class FetchVecEnv(BatchedTaskEnv):
         return self.sensors[:, 3:6]
 
     def observe(self) -> np.ndarray:
-        """The states (num_envs, 16) of ``STATE_LAYOUT``."""
+        """The states (num_envs, 16) of ``STATE_LAYOUTS[self.state_layout]``."""
         joints = self.states[:, self.physics.robot_qpos]
-        return np.concatenate([self.goal - self.object_pos, self.gripper_pos - self.object_pos, joints], axis=1).astype(
-            np.float32
-        )
+        if self.state_layout == "authors":
+            from gymnasium_robotics.utils import rotations  # imported with the physics already
+
+            fingers = joints[:, -2:]
+            block_quat = self.states[:, self.physics.object_qpos + 3 : self.physics.object_qpos + 7]
+            rotation = rotations.quat2euler(block_quat)[:, :2]  # as gymnasium-robotics' observation
+            parts = [
+                self.gripper_pos,
+                self.object_pos,
+                self.object_pos - self.gripper_pos,
+                fingers,
+                rotation,
+                self.goal,
+            ]
+        else:
+            parts = [self.goal - self.object_pos, self.gripper_pos - self.object_pos, joints]
+        return np.concatenate(parts, axis=1).astype(np.float32)
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         """Move every gripper by ``actions`` (num_envs, action_dim) in [-1, 1] (clipped); the block
@@ -278,9 +328,17 @@ class FetchEnv(SingleTaskEnv):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     def __init__(
-        self, variant: str, noise: float = 1.0, max_steps: int | None = None, render_mode: str | None = None
+        self,
+        variant: str,
+        noise: float = 1.0,
+        max_steps: int | None = None,
+        render_mode: str | None = None,
+        state_layout: str = "paper",
     ) -> None:
-        super().__init__(FetchVecEnv(variant, 1, noise, max_steps, autoreset_mode=AutoresetMode.DISABLED), render_mode)
+        batch = FetchVecEnv(
+            variant, 1, noise, max_steps, autoreset_mode=AutoresetMode.DISABLED, state_layout=state_layout
+        )
+        super().__init__(batch, render_mode)
 
     def _render(self) -> np.ndarray:
         return render_frames(self._batch.variant.name, self._batch.states[:1], self._batch.goal[:1])[0]
