@@ -30,6 +30,7 @@ import torch
 from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.bc import policy_network
+from goalprox_tutorial.baselines.goalgail import DeterministicActor
 from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings live in config.py)
     CONTROL_METHODS,
     DISCRIMINATOR_METHODS,
@@ -53,7 +54,7 @@ from goalprox_tutorial.rollouts import (  # noqa: F401  (re-exported for the not
     evaluate_states,
 )
 from goalprox_tutorial.runs import TrainResult, load_checkpoint, load_training_demos, start_run  # noqa: F401
-from goalprox_tutorial.tasks import make_env
+from goalprox_tutorial.tasks import get_task, make_env
 
 # The authors' logged "goal completion": mean success of the last 100 training episodes (stochastic
 # policy). Logged as ``train_goal_completion`` beside the fixed-seed evaluation's ``goal_completion``.
@@ -239,21 +240,29 @@ def train(
 
 
 def load_trained(run_dir: str | os.PathLike) -> TrainResult:
-    """A finished run of goalprox, a discriminator baseline, BC or BCO, rebuilt without retraining:
-    its config (``config.json``), metrics, policy and trained reward source (``checkpoint.pt``,
-    checked by ``runs.load_checkpoint``). The reward source of BC and BCO is a ``RewardSource()``."""
+    """A finished run of goalprox, a discriminator baseline, BC, BCO, GoalGAIL or DDPG + HER, rebuilt
+    without retraining: its config (``config.json``), metrics, policy (GoalGAIL, DDPG + HER: the
+    deterministic actor) and trained reward source (``checkpoint.pt``, checked by
+    ``runs.load_checkpoint``). The reward source of the methods with their own trainers is a
+    ``RewardSource()``."""
     directory = Path(run_dir)
     checkpoint = load_checkpoint(directory)  # first: a clear error for an unfinished run
     config = config_from_json(json.loads((directory / "config.json").read_text()))
+    source, model = RewardSource(), None
     if config.method in PPO_METHODS:
         demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
         source = make_reward_source(config, demos, torch.Generator().manual_seed(config.seed))
         source.load_state_dict(checkpoint.get("reward_source", {}))
-    elif config.method in ("bc", "bco"):
-        source = RewardSource()
-    else:
-        raise ValueError(f"load_trained rebuilds PPO methods, BC and BCO; {directory} holds a {config.method} run")
-    model = policy_network(config)
+    elif config.method in ("goalgail", "ddpg-her"):
+        spec = get_task(config.task)
+        settings = config.goalgail if config.method == "goalgail" else config.her
+        model = DeterministicActor(spec.state_shape[0], spec.num_actions, settings)
+    elif config.method not in ("bc", "bco"):
+        raise ValueError(
+            f"load_trained rebuilds PPO methods, BC, BCO, GoalGAIL and DDPG + HER; {directory} holds a "
+            f"{config.method} run"
+        )
+    model = policy_network(config) if model is None else model
     model.load_state_dict(checkpoint["policy"])
     model.eval()
     return TrainResult(model, source, read_metrics(directory), config)
@@ -261,16 +270,20 @@ def load_trained(run_dir: str | os.PathLike) -> TrainResult:
 
 def trained_expert(run_dir: str | os.PathLike) -> tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
     """The deterministic policy of a finished training run (ANT REACH's expert: PPO on the task's
-    reward, ``--method task-reward``) as an expert, and its description for the metadata."""
+    reward, ``--method task-reward``; DDPG + HER's actor, ``--method ddpg-her``) as an expert, and
+    its description for the metadata."""
     run_dir = Path(run_dir)
     if not (run_dir / "final.json").is_file():
         raise FileNotFoundError(
             f"no trained expert at {run_dir} (final.json missing); train one with python -m goalprox_tutorial "
             f"train --task ant_reach --method task-reward --noise 0 --out {run_dir} (README: the experts)"
         )
-    act = deterministic_actions(load_trained(run_dir).model)
+    trained = load_trained(run_dir)
     final = json.loads((run_dir / "final.json").read_text())
-    return act, {"expert": "ppo_on_the_task_reward", "expert_commit": final.get("commit"), "expert_run": run_dir.name}
+    kind = {"task-reward": "ppo_on_the_task_reward", "ddpg-her": "ddpg_her_on_the_task_success"}
+    description = kind.get(trained.config.method, trained.config.method)
+    act = deterministic_actions(trained.model)
+    return act, {"expert": description, "expert_commit": final.get("commit"), "expert_run": run_dir.name}
 
 
 def deterministic_actions(model: torch.nn.Module) -> Callable[[np.ndarray], np.ndarray]:

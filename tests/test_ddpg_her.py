@@ -105,3 +105,21 @@ def test_ddpg_her_refuses_a_task_without_goals():
     )
     assert done.returncode != 0 and "ddpg-her needs a goal-conditioned task" in done.stderr
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("method", ["ddpg-her", "goalgail"])
+def test_a_finished_run_loads_back_as_its_actor_and_serves_as_an_expert(tmp_path, method):
+    from goalprox_tutorial import training
+
+    small = {"num_envs": 4, "num_steps": 50, "eval_interval": 2, "eval_episodes": 4, "torch_threads": 1}
+    section = {"goalgail": {"goalgail": {"random_steps": 200, "batch_size": 16, "discriminator_batch": 16}}}
+    own = section.get(method, {"her": {"batch_size": 16, "policy_updates_per_step": 0.25}})
+    config = training.TrainConfig.for_task("maze2d", method=method, total_steps=800, **small, **own)
+    trained = training.train(config, tmp_path, progress=False)
+    loaded = training.load_trained(tmp_path)
+    states = torch.as_tensor(make_env("maze2d", num_envs=8).reset(seed=4)[0])
+    assert loaded.config == trained.config and torch.equal(loaded.model(states), trained.model(states))
+    act, description = training.trained_expert(tmp_path)
+    np.testing.assert_array_equal(act(states.numpy()), trained.model(states).detach().numpy())
+    expected = {"ddpg-her": "ddpg_her_on_the_task_success", "goalgail": "goalgail"}[method]
+    assert description["expert"] == expected and description["expert_run"] == tmp_path.name
