@@ -32,6 +32,12 @@ bugs fixed:
 - The batched env of the other methods (``num_envs`` copies) replaces the authors' one worker: the
   update ratios above are per environment step, so the number of copies changes only the order
   of the steps. Evaluation is the other methods' (both measures are the deterministic actor's).
+
+The same learner without demonstrations or discriminator is ``train_ddpg_her`` (``--method
+ddpg-her``, settings ``config.her``: OpenAI baselines' HER, with a state normaliser, three ReLU
+layers and an action penalty): DDPG + HER on the task's success alone, the reward reached(s') and
+no bootstrapping once the (possibly relabelled) goal is reached. It trains experts (the authors'
+HAND ROTATE expert was DDPG + HER); on HAND the hindsight goal is the block's orientation.
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import StepLogs, evaluate_if_due, expert_transitions
 from goalprox_tutorial.config import DDPGConfig, GoalGAILConfig, TrainConfig
+from goalprox_tutorial.ppo import RunningMeanStd
 from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
@@ -178,31 +185,19 @@ def _mlp(inputs: int, outputs: int, hidden: int, layers: int, activation: str, o
     return nn.Sequential(*modules)
 
 
-class StateNormalizer(nn.Module):
+class StateNormalizer(RunningMeanStd):
     """(s - mean) / std clipped to [-5, 5], the statistics running over every state passed to
     ``update`` (std at least 0.01), as OpenAI baselines' HER normalises its inputs."""
 
     def __init__(self, state_dim: int) -> None:
-        super().__init__()
-        self.register_buffer("total", torch.zeros(state_dim, dtype=torch.float64))
-        self.register_buffer("total_squares", torch.zeros(state_dim, dtype=torch.float64))
-        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
-        self.register_buffer("mean", torch.zeros(state_dim))
-        self.register_buffer("std", torch.ones(state_dim))
+        super().__init__((state_dim,))
 
-    @torch.no_grad()
-    def update(self, states: torch.Tensor) -> None:
-        """Add ``states`` (B, d) to the statistics."""
-        states = states.double()
-        self.total += states.sum(0)
-        self.total_squares += (states**2).sum(0)
-        self.count += len(states)
-        mean = self.total / self.count
-        self.mean.copy_(mean)
-        self.std.copy_((self.total_squares / self.count - mean**2).clamp(min=1e-4).sqrt())
+    @property
+    def std(self) -> torch.Tensor:
+        return self.var.float().clamp(min=1e-4).sqrt()
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
-        return ((states - self.mean) / self.std).clamp(-5.0, 5.0)
+        return ((states - self.mean.float()) / self.std).clamp(-5.0, 5.0)
 
 
 def state_normalizer(state_dim: int, settings: DDPGConfig) -> nn.Module:
