@@ -123,3 +123,11 @@ def test_a_finished_run_loads_back_as_its_actor_and_serves_as_an_expert(tmp_path
     np.testing.assert_array_equal(act(states.numpy()), trained.model(states).detach().numpy())
     expected = {"ddpg-her": "ddpg_her_on_the_task_success", "goalgail": "goalgail"}[method]
     assert description["expert"] == expected and description["expert_run"] == tmp_path.name
+
+
+def test_hindsight_goals_need_the_papers_fetch_state():
+    from goalprox_tutorial import training
+
+    config = training.TrainConfig.for_task("fetch_push", method="ddpg-her", state_layout="authors")
+    with pytest.raises(ValueError, match="reads FETCH's paper state layout, not 'authors'"):
+        training.train(config, progress=False)

@@ -303,6 +303,8 @@ def _train_ddpg_her(
     """The DDPG + HER loop with settings ``g``; with a discriminator reward (GoalGAIL) if ``g`` is a
     ``GoalGAILConfig``."""
     imitation = isinstance(g, GoalGAILConfig)
+    if config.state_layout != "paper":  # relabel and reached read the paper's FETCH state
+        raise ValueError(f"{config.method} reads FETCH's paper state layout, not {config.state_layout!r}")
     run = start_run(config, out_dir, command, on_evaluation)
     spec = get_task(config.task)
     state_dim, action_dim = spec.state_shape[0], int(np.prod(spec.action_space.shape))
