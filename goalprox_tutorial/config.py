@@ -176,7 +176,9 @@ class HERConfig(DDPGConfig):
     hidden_layers: int = 3  # of the actor and the critic, 256 units each
     activation: str = "relu"  # of the hidden layers: tanh or relu
     normalize_obs: bool = True  # states scaled by running mean and std (from the sampled batches), clipped to +-5
-    action_penalty: float = 1.0  # the actor's loss adds this times the mean squared action
+    # the actor's loss adds this times the mean squared action: baselines' 1.0 on its Q of -1 per
+    # step (Q in [-1 / (1 - gamma), 0]) is 1 - gamma = 0.02 on this Q of reached(s'), in [0, 1]
+    action_penalty: float = 0.02
 
 
 SECTIONS: dict[str, type] = {
