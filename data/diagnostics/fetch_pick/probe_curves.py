@@ -3,10 +3,11 @@
     python data/diagnostics/fetch_pick/probe_curves.py RUN [RUN ...] --out probe_curves.png
 
 Each RUN is a finished or running run directory (its ``metrics.csv`` with the ``probe/*`` columns
-of ``evaluation.FetchPickProbe``); runs are labelled by their config's method name and seed. One
-panel per measure (200 evaluation episodes, stochastic policy): goal completion, the gripper
-within 2 cm of the block, there with both fingers open, the block lifted 5 cm, and the proximity
-function's mean prediction on the agent's states (how much reward there is to follow).
+of ``evaluation.FetchPickProbe``), labelled by its method, PPO learning rate (if not FETCH's
+1e-3), seed and commit. One panel per measure (200 evaluation episodes, stochastic policy): goal
+completion, the gripper within 2 cm of the block, there with both fingers open, the block lifted
+5 cm, and the proximity function's mean prediction on the agent's states (how much reward there
+is to follow).
 It prints, per run, the last evaluation's values and the largest of each probe over the run.
 """
 
@@ -34,9 +35,13 @@ MEASURES = {
 
 
 def label(run: Path) -> str:
+    """The run's method (with its variant), seed and commit; and its budget, if it has finished."""
     config = json.loads((run / "config.json").read_text())
     name = config["method"] + (f"+{config['variant']}" if config.get("variant") else "")
-    return f"{name} seed {config['seed']}"
+    changed = "" if config["ppo"]["learning_rate"] == 1e-3 else f", PPO lr {config['ppo']['learning_rate']:g}"
+    final = run / "final.json"
+    commit = json.loads(final.read_text())["commit"][:7] if final.is_file() else "running"
+    return f"{name}{changed}, seed {config['seed']} ({commit})"
 
 
 def main() -> None:
@@ -52,11 +57,11 @@ def main() -> None:
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)
     for name, (rows,) in runs.items():
-        last = rows[-1]
-        best = {key: max(float(r.get(key) or 0.0) for r in rows) for key in MEASURES}
+        logged = [key for key in MEASURES if key in rows[-1]]  # runs before the probe have none of it
+        last, best = rows[-1], {key: max(float(r[key]) for r in rows if r.get(key) is not None) for key in logged}
         print(
             f"{name}: {int(last['env_steps']):,} steps; last "
-            + ", ".join(f"{key.split('/')[-1]} {float(last.get(key) or 0.0):.3f}" for key in MEASURES)
+            + ", ".join(f"{key.split('/')[-1]} {float(last[key]):.3f}" for key in logged)
             + "; largest "
             + ", ".join(f"{key.split('/')[-1]} {value:.3f}" for key, value in best.items())
         )
