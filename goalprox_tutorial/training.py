@@ -30,7 +30,7 @@ import torch
 from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.bc import policy_network
-from goalprox_tutorial.baselines.goalgail import DeterministicActor
+from goalprox_tutorial.baselines.goalgail import ddpg_actor
 from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings live in config.py)
     CONTROL_METHODS,
     DISCRIMINATOR_METHODS,
@@ -54,7 +54,7 @@ from goalprox_tutorial.rollouts import (  # noqa: F401  (re-exported for the not
     evaluate_states,
 )
 from goalprox_tutorial.runs import TrainResult, load_checkpoint, load_training_demos, start_run  # noqa: F401
-from goalprox_tutorial.tasks import get_task, make_env
+from goalprox_tutorial.tasks import make_env
 
 # The authors' logged "goal completion": mean success of the last 100 training episodes (stochastic
 # policy). Logged as ``train_goal_completion`` beside the fixed-seed evaluation's ``goal_completion``.
@@ -248,21 +248,17 @@ def load_trained(run_dir: str | os.PathLike) -> TrainResult:
     directory = Path(run_dir)
     checkpoint = load_checkpoint(directory)  # first: a clear error for an unfinished run
     config = config_from_json(json.loads((directory / "config.json").read_text()))
-    source, model = RewardSource(), None
+    source = RewardSource()
     if config.method in PPO_METHODS:
         demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
         source = make_reward_source(config, demos, torch.Generator().manual_seed(config.seed))
         source.load_state_dict(checkpoint.get("reward_source", {}))
-    elif config.method in ("goalgail", "ddpg-her"):
-        spec = get_task(config.task)
-        settings = config.goalgail if config.method == "goalgail" else config.her
-        model = DeterministicActor(spec.state_shape[0], spec.num_actions, settings)
-    elif config.method not in ("bc", "bco"):
+    elif config.method not in ("bc", "bco", "goalgail", "ddpg-her"):
         raise ValueError(
             f"load_trained rebuilds PPO methods, BC, BCO, GoalGAIL and DDPG + HER; {directory} holds a "
             f"{config.method} run"
         )
-    model = policy_network(config) if model is None else model
+    model = ddpg_actor(config) if config.method in ("goalgail", "ddpg-her") else policy_network(config)
     model.load_state_dict(checkpoint["policy"])
     model.eval()
     return TrainResult(model, source, read_metrics(directory), config)

@@ -222,6 +222,13 @@ class DeterministicActor(nn.Module):
         return actions, torch.zeros(len(actions))
 
 
+def ddpg_actor(config: TrainConfig) -> DeterministicActor:
+    """A fresh actor of a GoalGAIL or DDPG + HER run of ``config`` (its task's sizes, its method's settings)."""
+    spec = get_task(config.task)
+    settings = config.goalgail if config.method == "goalgail" else config.her
+    return DeterministicActor(spec.state_shape[0], spec.num_actions, settings)
+
+
 class Critic(nn.Module):
     """Q(s, a) for states (B, d) and actions (B, a): (B,)."""
 
@@ -314,7 +321,7 @@ def _train_ddpg_her(
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
 
-    actor, critic = DeterministicActor(state_dim, action_dim, g), Critic(state_dim, action_dim, g)
+    actor, critic = ddpg_actor(config), Critic(state_dim, action_dim, g)
     critic.normalizer = actor.normalizer  # one set of state statistics
     target_actor, target_critic = (
         copy.deepcopy(actor).requires_grad_(False),
