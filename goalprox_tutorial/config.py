@@ -205,7 +205,7 @@ class TrainConfig:
     # validate() refuses TrainConfig(task="maze2d"), which would hold NAVIGATION's settings
     settings_of: str = "navigation"
     # the method (bfs-oracle: PPO on the true BFS distance, a control; task-reward: PPO on the
-    # task's own reward, ANT REACH's expert; ddpg-her: DDPG + HER on the task's success, HAND's)
+    # task's own reward, ANT REACH's expert or FETCH's sparse success; ddpg-her: DDPG + HER on the task's success)
     method: str = "goalprox"
     coverage: float = 0.25  # NAVIGATION, MAZE2D: of the demonstrations; training and evaluation use 1.0
     noise: float = 1.0  # FETCH: factor of the training and evaluation episodes; demonstrations use 1.0

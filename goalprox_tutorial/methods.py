@@ -49,7 +49,7 @@ def make_reward_source(config: TrainConfig, demos: Demonstrations | None, genera
     if config.method == "bfs-oracle":
         return BFSOracleReward()
     if config.method == "task-reward":
-        return TaskReward(config.task)
+        return TaskReward(config.task, config.state_layout)
     if config.method in DISCRIMINATOR_METHODS:
         return DiscriminatorReward(
             demos, config.method, config.discriminator, generator, num_actions, config.cut_agent_at_goal

@@ -17,8 +17,10 @@ from gymnasium.vector import AutoresetMode
 from helpers import DEMOS_ROOT, REPO_ROOT
 
 from goalprox_tutorial import load_demos, make_env
+from goalprox_tutorial.baselines.oracle import TaskReward
 from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
 from goalprox_tutorial.experts import fetch_pick_expert_actions, fetch_push_expert_actions
+from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.tasks import fetch as fe
 from goalprox_tutorial.tasks import get_task
 
@@ -164,6 +166,17 @@ def test_success_ends_the_episode_and_autoresets():
     assert env.elapsed_steps[0] == 0
 
 
+def test_task_reward_is_the_environments_success_reward():
+    # FETCH's reward is 1 at the success that ends an episode, so on a rollout it equals `terminated`
+    env = fe.FetchVecEnv("fetch_pick", 16, seed=3)
+    rollout, _ = collect_rollout(env, _Scripted(fetch_pick_expert_actions), env.observe(), 60)  # through autoresets
+    rewards, _ = TaskReward("fetch_pick").rewards(rollout)
+    assert rollout.terminated.sum() >= 16
+    np.testing.assert_array_equal(rewards.numpy(), rollout.terminated.float().numpy())
+    with pytest.raises(ValueError, match="task-reward reads the paper's state layout"):
+        TaskReward("fetch_pick", "authors")
+
+
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 @pytest.mark.parametrize("task", VARIANTS)
 def test_the_expert_succeeds_on_fresh_seeds_at_noise_1(task):
@@ -207,7 +220,10 @@ def test_cli_regenerates_the_committed_sets_byte_for_byte(tmp_path, name):
 
 
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
-@pytest.mark.parametrize("task, method", [("fetch_push", "goalprox"), ("fetch_pick", "bco"), ("fetch_push", "sqil")])
+@pytest.mark.parametrize(
+    "task, method",
+    [("fetch_push", "goalprox"), ("fetch_pick", "bco"), ("fetch_push", "sqil"), ("fetch_pick", "task-reward")],
+)
 def test_cli_trains_fetch(tmp_path, task, method):
     out = tmp_path / method
     done = subprocess.run(

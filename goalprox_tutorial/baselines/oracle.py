@@ -1,6 +1,6 @@
 """Rewards that are not learned: the bfs-oracle control (PPO on a perfect dense reward, the
 ceiling for any learned reward on NAVIGATION) and a task's own reward (``task-reward``: how the
-ANT REACH expert is trained)."""
+ANT REACH expert is trained; on FETCH, its sparse success reward, a control for the learned ones)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,14 @@ import torch
 
 from goalprox_tutorial.experts import distances_from_states
 from goalprox_tutorial.rollouts import RewardSource, Rollout, evaluate_states
-from goalprox_tutorial.tasks import ant
+from goalprox_tutorial.tasks import ant, fetch
 
 # tasks with a dense reward of their own: (next states, actions) -> rewards, as numpy arrays
-TASK_REWARDS = {"ant_reach": ant.reaching_reward}
+TASK_REWARDS = {
+    "ant_reach": ant.reaching_reward,
+    "fetch_push": fetch.success_reward,
+    "fetch_pick": fetch.success_reward,
+}
 
 
 class BFSOracleReward(RewardSource):
@@ -30,11 +34,13 @@ class TaskReward(RewardSource):
     state and the action: the environment's reward, recomputed from the rollout. Not an imitation
     method: PPO on it trains an expert (ANT REACH's, ``data/experts/``)."""
 
-    def __init__(self, task: str) -> None:
+    def __init__(self, task: str, state_layout: str = "paper") -> None:
         if task not in TASK_REWARDS:
             raise ValueError(
                 f"task-reward needs a task with a reward of its own, one of {list(TASK_REWARDS)}; got {task!r}"
             )
+        if state_layout != "paper":
+            raise ValueError(f"task-reward reads the paper's state layout; got state_layout={state_layout!r}")
         self.reward = TASK_REWARDS[task]
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:

@@ -123,6 +123,13 @@ def paper_view(states: np.ndarray) -> np.ndarray:
     return view
 
 
+def success_reward(next_states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """The environment's reward of actions that led to states (..., 16) of ``STATE_LAYOUT``: 1 where
+    the block is within ``SUCCESS_DISTANCE`` of the goal after the step (the success that ends the
+    episode), else 0. ``actions`` are not used (the reward of ``task-reward``, a control)."""
+    return (np.linalg.norm(next_states[..., 0:3], axis=-1) < SUCCESS_DISTANCE).astype(np.float32)
+
+
 def validate_noise(noise: float) -> float:
     """Return ``noise`` as a float, or raise if it is not positive."""
     noise = float(noise)
