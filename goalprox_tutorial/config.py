@@ -22,7 +22,7 @@ from typing import Any
 from goalprox_tutorial.checks import check_int, check_real
 from goalprox_tutorial.fieldhelp import document_fields, field_help  # noqa: F401 (field_help re-exported)
 from goalprox_tutorial.networks import ENCODERS
-from goalprox_tutorial.ppo import ADVANTAGE_SCOPES, POLICY_HEADS, PPOConfig
+from goalprox_tutorial.ppo import ADVANTAGE_SCOPES, OBS_STATS_UPDATES, POLICY_HEADS, PPOConfig
 from goalprox_tutorial.presets import FAST, PRESET_TASKS, PRESETS, TASK_DEFAULTS
 from goalprox_tutorial.tasks import TASKS, fetch, get_task
 
@@ -55,6 +55,9 @@ class PolicyConfig:
     shared_encoder: bool = True  # actor and critic share the CNN encoder
     heads: str = "paper"  # "paper": F.2 (two FC 64 per head); "code": the authors' (FC 64 + linear heads)
     normalize_obs: bool = False  # running state normalisation (Table 2: off for NAVIGATION)
+    # when the running state statistics take in a rollout: "after_update" (PPO updates the policy that
+    # collected it: ratio 1 at the first epoch) or "before_update" (the package before that fix, a control)
+    obs_stats_update: str = "after_update"
 
 
 @dataclass(frozen=True)
@@ -382,6 +385,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "state_layout": tuple(fetch.STATE_LAYOUTS),
     "policy.encoder": ENCODERS,
     "policy.heads": POLICY_HEADS,
+    "policy.obs_stats_update": OBS_STATS_UPDATES,
     "ppo.advantage_scope": ADVANTAGE_SCOPES,
     "proximity.encoder": ENCODERS,
     "proximity.head": PROXIMITY_HEADS,

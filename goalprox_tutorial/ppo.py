@@ -25,6 +25,7 @@ from torch.distributions import Categorical, Distribution, Normal
 from goalprox_tutorial.networks import GridEncoder
 
 POLICY_HEADS = ("paper", "code")
+OBS_STATS_UPDATES = ("after_update", "before_update")  # PolicyConfig.obs_stats_update
 ADVANTAGE_SCOPES = ("minibatch", "rollout")  # PPOConfig.advantage_scope
 
 

@@ -135,11 +135,16 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     Returns the iteration's logs (training episodes, reward, PPO and reward-source statistics)."""
     config, model, source = learner.config, learner.model, learner.reward_source
     rollout, learner.obs = collect_rollout(learner.env, model, learner.obs, config.num_steps, with_values=True)
+    stats_first = config.policy.normalize_obs and config.policy.obs_stats_update == "before_update"
+    if stats_first:  # the order before the fix: PPO's values and update see statistics the rollout never had
+        model.obs_rms.update(rollout.states.flatten(0, 1).float())
     if config.reward_update_first:  # the authors' order: update, then reward
         source_logs = source.update(rollout)
     raw_rewards, reward_logs = source.rewards(rollout)
     rewards = learner.normalizer(raw_rewards, rollout.dones) if learner.normalizer is not None else raw_rewards
-    values, next_values = rollout.values, rollout.next_values(model.value)
+    values, next_values = (
+        evaluate_states(model.value, rollout) if stats_first else (rollout.values, rollout.next_values(model.value))
+    )
     # without bootstrapping at time-outs (authors' code) a truncation ends the return as a goal does
     no_bootstrap = rollout.terminated if config.ppo.bootstrap_truncation else rollout.dones
     advantages, returns = compute_gae(
@@ -151,10 +156,11 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
         config.ppo.gamma,
         config.ppo.gae_lambda,
     )
-    ppo_logs = ppo_update(
-        model, learner.optimizer, rollout.ppo_batch(advantages, returns), config.ppo, learner.generator
-    )
-    if config.policy.normalize_obs:  # after the update: its log-probabilities and values used the old statistics
+    batch = rollout.ppo_batch(advantages, returns)
+    if stats_first:
+        batch["values"] = values.flatten()
+    ppo_logs = ppo_update(model, learner.optimizer, batch, config.ppo, learner.generator)
+    if config.policy.normalize_obs and not stats_first:  # after the update, which used the rollout's statistics
         model.obs_rms.update(rollout.states.flatten(0, 1).float())
     if not config.reward_update_first:
         source_logs = source.update(rollout)

@@ -230,20 +230,28 @@ def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
         return original(model, optimizer, batch, config, generator)
 
     monkeypatch.setattr(training, "ppo_update", checking)
-    config = TrainConfig.for_task(
-        "maze2d",
-        total_steps=2 * 8 * 16,
-        num_envs=8,
-        num_steps=16,
-        eval_interval=2,
-        eval_episodes=4,
-        torch_threads=1,
-        proximity={"pretrain_epochs": 1, "online_samples": 64},
-    )
-    result = train(config, progress=False)
+
+    def maze2d(**overrides):
+        return TrainConfig.for_task(
+            "maze2d",
+            total_steps=2 * 8 * 16,
+            num_envs=8,
+            num_steps=16,
+            eval_interval=2,
+            eval_episodes=4,
+            torch_threads=1,
+            proximity={"pretrain_epochs": 1, "online_samples": 64},
+            **overrides,
+        )
+
+    result = train(maze2d(), progress=False)
     assert len(gaps) == 2 and max(max(g) for g in gaps) < 1e-4, gaps
     assert abs(result.metrics[-1]["losses/first_minibatch_kl"]) < 1e-5
     assert result.metrics[-1]["losses/explained_variance"] <= 1.0
+    # the order before the fix (a control): the statistics change first, so the first epoch does not start at 1
+    gaps.clear()
+    train(maze2d(policy={"obs_stats_update": "before_update"}), progress=False)
+    assert len(gaps) == 2 and max(g[0] for g in gaps) > 1e-3, gaps
 
 
 def test_rollout_values_are_the_critics():
