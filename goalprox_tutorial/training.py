@@ -136,7 +136,7 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     config, model, source = learner.config, learner.model, learner.reward_source
     rollout, learner.obs = collect_rollout(learner.env, model, learner.obs, config.num_steps, with_values=True)
     stats_first = config.policy.normalize_obs and config.policy.obs_stats_update == "before_update"
-    if stats_first:  # the order before the fix: PPO's values and update see statistics the rollout never had
+    if stats_first:  # PPO's values and update see the new statistics; its ratio starts off 1 by their shift
         model.obs_rms.update(rollout.states.flatten(0, 1).float())
     if config.reward_update_first:  # the authors' order: update, then reward
         source_logs = source.update(rollout)

@@ -214,9 +214,9 @@ def test_each_piece_changes_the_run(piece):
     assert strip(changed) != strip(base)
 
 
-def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
-    # with observation normalisation (MuJoCo tasks) the statistics change only after the update,
-    # so the first PPO epoch starts at probability ratio 1 and with the stored values
+def test_when_the_state_statistics_take_in_the_rollout(monkeypatch):
+    # with policy.obs_stats_update="after_update" the statistics change only after the update, so the
+    # first PPO epoch starts at probability ratio 1 and with the stored values
     import goalprox_tutorial.training as training
 
     gaps = []
@@ -244,13 +244,15 @@ def test_ppo_starts_from_the_policy_that_collected_the_rollout(monkeypatch):
             **overrides,
         )
 
-    result = train(maze2d(), progress=False)
+    result = train(maze2d(policy={"obs_stats_update": "after_update"}), progress=False)
     assert len(gaps) == 2 and max(max(g) for g in gaps) < 1e-4, gaps
     assert abs(result.metrics[-1]["losses/first_minibatch_kl"]) < 1e-5
     assert result.metrics[-1]["losses/explained_variance"] <= 1.0
-    # the order before the fix (a control): the statistics change first, so the first epoch does not start at 1
+    # the MuJoCo tasks' default: the statistics take in the rollout first, so the first epoch starts off 1
+    # by their shift, which PPO's clip then bounds
+    assert TrainConfig.for_task("maze2d").policy.obs_stats_update == "before_update"
     gaps.clear()
-    train(maze2d(policy={"obs_stats_update": "before_update"}), progress=False)
+    train(maze2d(), progress=False)
     assert len(gaps) == 2 and max(g[0] for g in gaps) > 1e-3, gaps
 
 
