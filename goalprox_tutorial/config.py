@@ -58,7 +58,8 @@ class PolicyConfig:
     # when the running state statistics take in a rollout: "before_update" (PPO's clip, against the stored
     # log-probabilities, then bounds their shift too: every task that normalises, presets.py) or
     # "after_update" (PPO starts at ratio 1; the shift comes after the clip). A config.json without this
-    # field reads as "after_update", as runs from commit 74f049e to 3dfc5af ran; earlier ones ran "before_update"
+    # field reads as "after_update", as runs from commit 74f049e until this setting (3dfc5af) ran; earlier
+    # ones ran "before_update"
     obs_stats_update: str = "after_update"
 
 
