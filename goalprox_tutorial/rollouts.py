@@ -72,10 +72,14 @@ class Rollout:
             following[self.final_index[:, 0], self.final_index[:, 1]] = value(self.final_states)
         return following
 
-    def ppo_batch(self, advantages: torch.Tensor, returns: torch.Tensor) -> dict[str, torch.Tensor]:
+    def ppo_batch(
+        self, advantages: torch.Tensor, returns: torch.Tensor, values: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
         """The flat batch ``ppo.ppo_update`` trains on: the rollout's states, actions, log-probabilities
-        and values with ``advantages`` and ``returns`` (T, N) (``ppo.compute_gae``), all flattened."""
-        if self.values is None:
+        and values with ``advantages`` and ``returns`` (T, N) (``ppo.compute_gae``), all flattened.
+        ``values`` (T, N): the V(s_t) the advantages were computed from, if not the stored ones."""
+        values = self.values if values is None else values
+        if values is None:
             raise ValueError("the rollout was collected without values (collect_rollout(..., with_values=True))")
         return {
             "states": self.states.flatten(0, 1),
@@ -83,7 +87,7 @@ class Rollout:
             "log_probs": self.log_probs.flatten(0, 1),
             "advantages": advantages.flatten(),
             "returns": returns.flatten(),
-            "values": self.values.flatten(),
+            "values": values.flatten(),
         }
 
     def all_states(self) -> torch.Tensor:

@@ -135,15 +135,17 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     Returns the iteration's logs (training episodes, reward, PPO and reward-source statistics)."""
     config, model, source = learner.config, learner.model, learner.reward_source
     rollout, learner.obs = collect_rollout(learner.env, model, learner.obs, config.num_steps, with_values=True)
-    stats_first = config.policy.normalize_obs and config.policy.obs_stats_update == "before_update"
-    if stats_first:  # PPO's values and update see the new statistics; its ratio starts off 1 by their shift
+    stats_update = config.policy.obs_stats_update if config.policy.normalize_obs else None
+    if stats_update == "before_update":  # PPO's values and update see the new statistics (ratio off 1 by their shift)
         model.obs_rms.update(rollout.states.flatten(0, 1).float())
     if config.reward_update_first:  # the authors' order: update, then reward
         source_logs = source.update(rollout)
     raw_rewards, reward_logs = source.rewards(rollout)
     rewards = learner.normalizer(raw_rewards, rollout.dones) if learner.normalizer is not None else raw_rewards
     values, next_values = (
-        evaluate_states(model.value, rollout) if stats_first else (rollout.values, rollout.next_values(model.value))
+        evaluate_states(model.value, rollout)
+        if stats_update == "before_update"
+        else (rollout.values, rollout.next_values(model.value))
     )
     # without bootstrapping at time-outs (authors' code) a truncation ends the return as a goal does
     no_bootstrap = rollout.terminated if config.ppo.bootstrap_truncation else rollout.dones
@@ -156,11 +158,9 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
         config.ppo.gamma,
         config.ppo.gae_lambda,
     )
-    batch = rollout.ppo_batch(advantages, returns)
-    if stats_first:
-        batch["values"] = values.flatten()
+    batch = rollout.ppo_batch(advantages, returns, values)
     ppo_logs = ppo_update(model, learner.optimizer, batch, config.ppo, learner.generator)
-    if config.policy.normalize_obs and not stats_first:  # after the update, which used the rollout's statistics
+    if stats_update == "after_update":  # the update used the statistics the rollout was collected with
         model.obs_rms.update(rollout.states.flatten(0, 1).float())
     if not config.reward_update_first:
         source_logs = source.update(rollout)

@@ -9,7 +9,6 @@ folder names, e.g. ``before_update_5M_schedule/seed0`` (a RUN from elsewhere by 
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 import matplotlib
@@ -17,14 +16,15 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from goalprox_tutorial.experiments import read_metrics  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 
 
 def curve(run: Path) -> tuple[list[float], list[float]]:
     """(env steps, stochastic goal completion) of ``run``'s evaluations."""
-    with open(run / "metrics.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    return [float(r["env_steps"]) for r in rows], [float(r["goal_completion"]) for r in rows]
+    rows = read_metrics(run)
+    return [r["env_steps"] for r in rows], [r["goal_completion"] for r in rows]
 
 
 def main() -> None:
