@@ -134,8 +134,11 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     """One iteration of Algorithm 1: roll out -> reward -> PPO update -> reward-source update.
     Returns the iteration's logs (training episodes, reward, PPO and reward-source statistics)."""
     config, model, source = learner.config, learner.model, learner.reward_source
-    rollout, learner.obs = collect_rollout(learner.env, model, learner.obs, config.num_steps, with_values=True)
     stats_update = config.policy.obs_stats_update if config.policy.normalize_obs else None
+    # the acting pass's values serve GAE unless the statistics change before it (then they are scored anew)
+    rollout, learner.obs = collect_rollout(
+        learner.env, model, learner.obs, config.num_steps, with_values=stats_update != "before_update"
+    )
     if stats_update == "before_update":  # PPO's values and update see the new statistics (ratio off 1 by their shift)
         model.obs_rms.update(rollout.states.flatten(0, 1).float())
     if config.reward_update_first:  # the authors' order: update, then reward
