@@ -73,14 +73,11 @@ class Rollout:
         return following
 
     def ppo_batch(
-        self, advantages: torch.Tensor, returns: torch.Tensor, values: torch.Tensor | None = None
+        self, advantages: torch.Tensor, returns: torch.Tensor, values: torch.Tensor
     ) -> dict[str, torch.Tensor]:
-        """The flat batch ``ppo.ppo_update`` trains on: the rollout's states, actions, log-probabilities
-        and values with ``advantages`` and ``returns`` (T, N) (``ppo.compute_gae``), all flattened.
-        ``values`` (T, N): the V(s_t) the advantages were computed from, if not the stored ones."""
-        values = self.values if values is None else values
-        if values is None:
-            raise ValueError("the rollout was collected without values (collect_rollout(..., with_values=True))")
+        """The flat batch ``ppo.ppo_update`` trains on: the rollout's states, actions and log-probabilities
+        with ``advantages``, ``returns`` (``ppo.compute_gae``) and the ``values`` V(s_t) they were computed
+        from, all (T, N), flattened."""
         return {
             "states": self.states.flatten(0, 1),
             "actions": self.actions.flatten(0, 1),

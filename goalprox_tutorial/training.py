@@ -135,20 +135,20 @@ def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     Returns the iteration's logs (training episodes, reward, PPO and reward-source statistics)."""
     config, model, source = learner.config, learner.model, learner.reward_source
     stats_update = config.policy.obs_stats_update if config.policy.normalize_obs else None
-    # the acting pass's values serve GAE unless the statistics change before it (then they are scored anew)
+    # statistics first: PPO's values and update see the new statistics (ratio off 1 by their shift), so the
+    # acting pass's values are not collected and GAE scores the states anew
+    stats_first = stats_update == "before_update"
     rollout, learner.obs = collect_rollout(
-        learner.env, model, learner.obs, config.num_steps, with_values=stats_update != "before_update"
+        learner.env, model, learner.obs, config.num_steps, with_values=not stats_first
     )
-    if stats_update == "before_update":  # PPO's values and update see the new statistics (ratio off 1 by their shift)
+    if stats_first:
         model.obs_rms.update(rollout.states.flatten(0, 1).float())
     if config.reward_update_first:  # the authors' order: update, then reward
         source_logs = source.update(rollout)
     raw_rewards, reward_logs = source.rewards(rollout)
     rewards = learner.normalizer(raw_rewards, rollout.dones) if learner.normalizer is not None else raw_rewards
     values, next_values = (
-        evaluate_states(model.value, rollout)
-        if stats_update == "before_update"
-        else (rollout.values, rollout.next_values(model.value))
+        evaluate_states(model.value, rollout) if stats_first else (rollout.values, rollout.next_values(model.value))
     )
     # without bootstrapping at time-outs (authors' code) a truncation ends the return as a goal does
     no_bootstrap = rollout.terminated if config.ppo.bootstrap_truncation else rollout.dones
