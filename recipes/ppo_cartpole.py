@@ -46,7 +46,7 @@ def train_cartpole(total_steps: int = 100_000, num_envs: int = 8, num_steps: int
             rewards, rollout.values, rollout.next_values(model.value), rollout.terminated, rollout.dones,
             config.gamma, config.gae_lambda,
         )  # fmt: skip
-        ppo_update(model, optimizer, rollout.ppo_batch(advantages, returns), config, generator)
+        ppo_update(model, optimizer, rollout.ppo_batch(advantages, returns, rollout.values), config, generator)
         finished = episode_returns(rollout.dones, running)
         curve.append(float(np.mean(finished)) if finished else float("nan"))
     return curve

@@ -72,7 +72,7 @@ def train_with_proximity(
             rewards, rollout.values, rollout.next_values(model.value), rollout.terminated, rollout.dones,
             config.gamma, config.gae_lambda,
         )  # fmt: skip
-        ppo_update(model, optimizer, rollout.ppo_batch(advantages, returns), config, generator)
+        ppo_update(model, optimizer, rollout.ppo_batch(advantages, returns, rollout.values), config, generator)
         reward.update(rollout)  # Eq. 2: expert states to their labels, the agent's to 0
         episodes = int(rollout.dones.sum())
         curve.append(float(rollout.terminated.sum()) / episodes if episodes else float("nan"))
