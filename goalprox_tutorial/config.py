@@ -56,11 +56,11 @@ class PolicyConfig:
     heads: str = "paper"  # "paper": F.2 (two FC 64 per head); "code": the authors' (FC 64 + linear heads)
     normalize_obs: bool = False  # running state normalisation (Table 2: off for NAVIGATION)
     # when the running state statistics take in a rollout: "before_update" (PPO's clip, against the stored
-    # log-probabilities, then bounds their shift too: every task that normalises, presets.py) or
-    # "after_update" (PPO starts at ratio 1; the shift comes after the clip). A config.json without this
-    # field reads as "after_update", as runs from commit 74f049e until this setting (3dfc5af) ran; earlier
-    # ones ran "before_update"
-    obs_stats_update: str = "after_update"
+    # log-probabilities, then bounds their shift too; measured in presets.py) or "after_update" (PPO starts
+    # at ratio 1; the shift comes after the clip). A config.json without this field reads as
+    # "after_update" (experiments.config_from_json), as runs from commit 74f049e until this setting
+    # (3dfc5af) ran; earlier ones ran "before_update"
+    obs_stats_update: str = "before_update"
 
 
 @dataclass(frozen=True)

@@ -241,4 +241,7 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
             values[section][key] = value
         elif not section and key in run_fields:
             values[key] = value
+    # a file from before policy.obs_stats_update (commit 3dfc5af) ran the statistics' update after PPO's
+    # (from commit 74f049e; earlier files cannot be told apart)
+    values["policy"].setdefault("obs_stats_update", "after_update")
     return TrainConfig.from_dict(values)

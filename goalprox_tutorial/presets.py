@@ -23,7 +23,7 @@ from typing import Any
 # escapes the clip. Measured on FETCH PUSH 1.75x, goalprox, seeds 0-2 paired: 0.665, 0.86, 0.905 at
 # 328k steps against 0.015, 0.63, 0.095 with the statistics updated after (data/diagnostics/fetch_push/).
 _CONTINUOUS: dict[str, Any] = {
-    "policy": {"normalize_obs": True, "obs_stats_update": "before_update"},
+    "policy": {"normalize_obs": True},
     "proximity": {"batch_size": 128, "online_samples": 4096},
     "discriminator": {"batch_size": 128},
     "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},

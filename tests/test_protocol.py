@@ -251,6 +251,8 @@ def test_when_the_state_statistics_take_in_the_rollout(monkeypatch):
     # the MuJoCo tasks' default: the statistics take in the rollout first, so the first epoch starts off 1
     # by their shift, which PPO's clip then bounds
     assert TrainConfig.for_task("maze2d").policy.obs_stats_update == "before_update"
+    # the same order wherever normalisation is turned on, also on a task that does not normalise
+    assert TrainConfig.for_task("navigation", policy={"normalize_obs": True}).policy.obs_stats_update == "before_update"
     gaps.clear()
     train(maze2d(), progress=False)
     assert len(gaps) == 2 and max(g[0] for g in gaps) > 1e-3, gaps

@@ -187,6 +187,13 @@ def test_every_committed_configuration_validates():
         config_from_json(json.loads(path.read_text())).validate()
 
 
+def test_a_config_file_from_before_the_statistics_order_setting_reads_as_the_order_it_ran():
+    saved = TrainConfig.for_task("maze2d").to_dict()
+    assert config_from_json(saved).policy.obs_stats_update == "before_update"
+    del saved["policy"]["obs_stats_update"]  # commits 74f049e..3dfc5af updated them after PPO's update
+    assert config_from_json(saved).policy.obs_stats_update == "after_update"
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
