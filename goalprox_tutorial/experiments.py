@@ -231,7 +231,9 @@ def recorded_settings(saved: dict[str, Any]) -> dict[str, Any]:
 def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     """The ``TrainConfig`` of a run's ``config.json`` (``recorded_settings``). Names TrainConfig
     lacks are left out; a setting the file does not record takes TrainConfig's default, which need
-    not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M)."""
+    not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M), except
+    ``policy.obs_stats_update``: a file without it reads as "after_update" (the order of commits
+    74f049e..3dfc5af)."""
     values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
     values.update({name: {} for name in SECTIONS})
     run_fields = {f.name for f in dataclasses.fields(TrainConfig)} - set(SECTIONS)

@@ -17,11 +17,12 @@ from typing import Any
 # FETCH's PPO learning rate is the authors' code's 1e-3 (as NAVIGATION's), not Table 2's 3e-4:
 # measured on FETCH PUSH 1.75x, seed 0, goalprox with 3e-4 reached 0.06 at 164k steps and then
 # collapsed to 0.000 at 1M; with 1e-3 it reached 0.88 at 328k (data/diagnostics/fetch_push/).
-# The running state statistics take in each rollout before PPO's update (policy.obs_stats_update), so
-# PPO's clipped ratio, taken against the log-probabilities the rollout was collected with, bounds the
-# whole change of the policy, the statistics' shift included; updated after the update, that shift
-# escapes the clip. Measured on FETCH PUSH 1.75x, goalprox, seeds 0-2 paired: 0.665, 0.86, 0.905 at
-# 328k steps against 0.015, 0.63, 0.095 with the statistics updated after (data/diagnostics/fetch_push/).
+# Normalised, the running state statistics take in each rollout before PPO's update (the default of
+# config.PolicyConfig.obs_stats_update), so PPO's clipped ratio, taken against the log-probabilities
+# the rollout was collected with, bounds the whole change of the policy, the statistics' shift
+# included; updated after the update, that shift escapes the clip. Measured on FETCH PUSH 1.75x,
+# goalprox, seeds 0-2 paired: 0.665, 0.86, 0.905 at 328k steps against 0.015, 0.63, 0.095 with the
+# statistics updated after (data/diagnostics/fetch_push/).
 _CONTINUOUS: dict[str, Any] = {
     "policy": {"normalize_obs": True},
     "proximity": {"batch_size": 128, "online_samples": 4096},
