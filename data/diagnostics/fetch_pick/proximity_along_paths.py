@@ -2,7 +2,8 @@
 
     python data/diagnostics/fetch_pick/proximity_along_paths.py [RUN] [--episodes 200]
 
-For a finished goalprox run (default: the committed seed-0 run at 1.75x) it prints the ensemble's
+For a finished goalprox run (default: the seed-0 run at 1.75x with the statistics taken in after
+PPO's update, ``after_update_2.5M/``, whose checkpoint is committed) it prints the ensemble's
 mean f (no clipping, no uncertainty penalty) step by step along three kinds of paths, each over
 ``--episodes`` fresh episodes (environment seeds 10,000,000 and up, none a demonstration's or an
 evaluation's): the scripted expert at noise 1 (the demonstrations' box), the scripted expert at
@@ -22,7 +23,7 @@ import torch
 from goalprox_tutorial import training
 from goalprox_tutorial.experts import fetch_pick_expert_actions
 
-RUN = Path(__file__).resolve().parents[2] / "results" / "fetch_pick" / "noise1.75" / "goalprox" / "seed0"
+RUN = Path(__file__).resolve().parent / "after_update_2.5M" / "goalprox" / "seed0"
 FRESH_SEED = 10_000_000
 STEPS = 25  # the expert's episodes last 20-23 steps at noise 1
 
