@@ -62,19 +62,28 @@ def shortest_distances(walls: np.ndarray, goal: np.ndarray) -> np.ndarray:
     return distances
 
 
-def bfs_expert_actions(distances: np.ndarray, agent: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
-    """Shortest-path actions (N,) for agents (N, 2), given ``shortest_distances`` maps (N, H, W).
+def optimal_actions(distances: np.ndarray, agent: np.ndarray) -> np.ndarray:
+    """Which actions are shortest-path moves: (N, 4) bool for agents (N, 2), given
+    ``shortest_distances`` maps (N, H, W).
 
-    Every action whose next cell is one move closer to the goal is optimal; ties are broken at
-    random with ``rng`` (or by the lowest action index without one). An agent on its goal, or
-    cut off from it, gets action 0.
+    An action is optimal when its next cell is one move closer to the goal; an agent on its
+    goal, or cut off from it, has none.
     """
-    n = len(agent)
-    rows = np.arange(n)
+    rows = np.arange(len(agent))
     here = distances[rows, agent[:, 0], agent[:, 1]]
     neighbours = agent[:, None, :] + ACTION_DELTAS[None]  # (N, 4, 2)
     there = distances[rows[:, None], neighbours[..., 0], neighbours[..., 1]]
-    optimal = (there == here[:, None] - 1) & (there != UNREACHABLE)
+    return (there == here[:, None] - 1) & (there != UNREACHABLE)
+
+
+def bfs_expert_actions(distances: np.ndarray, agent: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Shortest-path actions (N,) for agents (N, 2), given ``shortest_distances`` maps (N, H, W).
+
+    One of the ``optimal_actions``; ties are broken at random with ``rng`` (or by the lowest
+    action index without one). An agent on its goal, or cut off from it, gets action 0.
+    """
+    n = len(agent)
+    optimal = optimal_actions(distances, agent)
     # Scores in [0, 1) pick among the optimal actions; non-optimal ones score -1.
     if rng is not None:
         scores = rng.random((n, NUM_ACTIONS))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from helpers import python_bfs
 
-from goalprox_tutorial.experts import UNREACHABLE, bfs_expert_actions, shortest_distances
+from goalprox_tutorial.experts import UNREACHABLE, bfs_expert_actions, optimal_actions, shortest_distances
 from goalprox_tutorial.tasks import navigation as nav
 
 
@@ -90,6 +90,7 @@ def test_expert_ties_are_broken_by_the_rng_and_lowest_index_without():
     assert bfs_expert_actions(distances, agent).tolist() == [0]  # right, the lowest index
     picks = {int(bfs_expert_actions(distances, agent, np.random.default_rng(s))[0]) for s in range(20)}
     assert picks == {0, 1}
+    assert optimal_actions(distances, agent).tolist() == [[True, True, False, False]]
 
 
 def test_expert_on_goal_or_cut_off_gets_action_zero():
@@ -97,3 +98,4 @@ def test_expert_on_goal_or_cut_off_gets_action_zero():
     walls[1, :, 2] = True  # grid 1: a wall splits the room
     distances = shortest_distances(walls, np.array([[2, 2], [0, 4]]))
     assert bfs_expert_actions(distances, np.array([[2, 2], [0, 0]])).tolist() == [0, 0]
+    assert not optimal_actions(distances, np.array([[2, 2], [0, 0]])).any()

@@ -16,12 +16,7 @@ states = expert_transitions(load_training_demos(TrainConfig.for_task("navigation
 distances = experts.shortest_distances(
     states[..., navigation.WALL].astype(bool), experts.channel_cells(states, navigation.GOAL)
 )
-agent = experts.channel_cells(states, navigation.AGENT)
-rows = np.arange(len(states))
-here = distances[rows, agent[:, 0], agent[:, 1]]
-neighbours = agent[:, None, :] + experts.ACTION_DELTAS[None]
-there = distances[rows[:, None], neighbours[..., 0], neighbours[..., 1]]
-optimal = ((there == here[:, None] - 1) & (there != experts.UNREACHABLE)).sum(1)
+optimal = experts.optimal_actions(distances, experts.channel_cells(states, navigation.AGENT)).sum(1)
 print(
     f"{len(states)} expert states; states with k shortest-path actions, k = 0..4: {np.bincount(optimal, minlength=5)}"
 )
