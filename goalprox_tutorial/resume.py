@@ -1,7 +1,7 @@
 """Resuming an interrupted run where it stopped, to the same numbers as a run that was never stopped.
 
-``train`` writes ``resume.pt`` (atomically) after every evaluation (so do GoalGAIL's and the
-continuous SQIL's trainers): the update it reached, the
+``train`` writes ``resume.pt`` (atomically) after every evaluation (so do the trainers of
+GoalGAIL, DDPG + HER and SQIL): the update it reached, the
 metric rows, the wall time so far, torch's global random state, and the learning state of the
 learner -- the batched environments and the observation to continue from, the policy and its
 optimiser, the reward source (networks, optimisers, agent-state buffers, random generators) and

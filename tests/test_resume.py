@@ -103,8 +103,8 @@ def test_capture_and_rebuild_keep_shared_objects_shared():
     assert list(restored["d"]) == [1, 2] and restored["d"].maxlen == 5
 
 
-@pytest.mark.parametrize("method", ["goalgail", "ddpg-her", "sqil"])
-def test_goalgail_ddpg_her_and_continuous_sqil_resume_too(tmp_path, method):
+@pytest.mark.parametrize("method", ["goalgail", "ddpg-her", "sqil", "sqil-discrete"])
+def test_goalgail_ddpg_her_and_sqil_resume_too(tmp_path, method):
     small = {
         "num_envs": 4,
         "num_steps": 50,
@@ -118,7 +118,10 @@ def test_goalgail_ddpg_her_and_continuous_sqil_resume_too(tmp_path, method):
         "ddpg-her": {"her": {"batch_size": 16, "policy_updates_per_step": 0.25}},
         "sqil": {"sqil": {"batch_size": 16}},
     }
-    config = training.TrainConfig.for_task("maze2d", method=method, total_steps=2000, **small, **own[method])
+    if method == "sqil-discrete":  # NAVIGATION's SQIL, a soft Q-network
+        config = tiny_config(TINY, method="sqil", total_steps=8 * 16 * 6, eval_interval=1, sqil={"batch_size": 16})
+    else:
+        config = training.TrainConfig.for_task("maze2d", method=method, total_steps=2000, **small, **own[method])
     every = config.eval_interval * config.num_envs * config.num_steps
     training.train(config, tmp_path / "straight", progress=False)
     with pytest.raises(Interrupted):

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import copy
 import os
-from typing import Callable
+from typing import Any, Callable
 
 import torch
 import torch.nn.functional as F
@@ -51,6 +51,7 @@ from goalprox_tutorial.baselines.common import (
 )
 from goalprox_tutorial.baselines.sqil_continuous import train_sqil_continuous
 from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
@@ -140,16 +141,35 @@ def train_sqil(
 
     batched_steps = config.total_steps // config.num_envs
     half = config.sqil.batch_size // 2
-    run.evaluate(q_network, 0, {})
     logs = StepLogs()
+
+    def parts() -> dict[str, Any]:  # what resuming needs (resume.py); the expert buffer is the demos'
+        return {
+            "env": env,
+            "obs": obs,
+            "q_network": q_network,
+            "target_network": target_network,
+            "optimizer": optimizer,
+            "agent": agent,
+            "logs": logs,
+            "generator": run.generator,
+        }
+
+    resumed = parts()
+    done = resume_point(run, resumed)
+    obs = resumed["obs"]
+    if not run.metrics:
+        run.evaluate(q_network, 0, {})
+        save_point(run, parts(), 0)
     bar = tqdm(
         total=batched_steps * config.num_envs,
+        initial=done * config.num_envs,
         desc=f"sqil {config.task}",
         unit="step",
         unit_scale=True,
         disable=not progress,
     )
-    for step in range(1, batched_steps + 1):
+    for step in range(done + 1, batched_steps + 1):
         with run.autocast:
             rollout, obs = collect_rollout(env, q_network, obs, 1)  # one step of every environment
             agent.add(rollout.states[0], rollout.actions[0], rollout.next_states()[0], rollout.terminated[0])
@@ -169,7 +189,9 @@ def train_sqil(
                     }
                 )
         bar.update(config.num_envs)
-        if evaluate_if_due(run, q_network, config, step, logs):
+        if evaluate_if_due(run, q_network, config, step, logs, parts):
             break
     bar.close()
-    return run.finish(q_network, {"target": target_network.state_dict()})
+    result = run.finish(q_network, {"target": target_network.state_dict()})
+    remove_resume_state(run.out)
+    return result
