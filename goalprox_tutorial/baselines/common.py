@@ -1,7 +1,10 @@
-"""What the baselines share: expert transitions and a network with one output per action.
+"""What the baselines share: expert transitions, a network with one output per action, and the
+step loop's beginning and end for the trainers without PPO.
 
-BC, BCO and SQIL do not go through ``training.train``'s loop, but they use its run plumbing
-(``training.start_run``), so they write the same files and evaluate on the same episodes.
+BC, BCO, SQIL, GoalGAIL and DDPG + HER do not go through ``training.train``'s loop, but they use
+its run plumbing (``runs.start_run``), so they write the same files and evaluate on the same
+episodes; the step-by-step trainers (SQIL, GoalGAIL, DDPG + HER) also resume as it does
+(``start_steps``, ``evaluate_if_due``, ``finish_steps``).
 """
 
 from __future__ import annotations
@@ -12,14 +15,15 @@ from typing import Any, Callable
 import numpy as np
 import torch
 from torch import nn
+from tqdm.auto import tqdm
 
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.evaluation import Policy
 from goalprox_tutorial.networks import EnsembleMLP, GridEncoder
-from goalprox_tutorial.resume import save_point
+from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import RingBuffer, Rollout
-from goalprox_tutorial.runs import Run
+from goalprox_tutorial.runs import Run, TrainResult
 
 # --- data -------------------------------------------------------------------------------------
 
@@ -167,3 +171,37 @@ def evaluate_if_due(
             save_point(run, parts(), step)
         return stop
     return False
+
+
+def start_steps(
+    run: Run, parts: Callable[[], dict[str, Any]], model: Policy, config: TrainConfig, name: str, progress: bool
+) -> tuple[dict[str, Any], int, tqdm]:
+    """Begin the step loop of a trainer without PPO (GoalGAIL, DDPG + HER, SQIL): load ``run``'s
+    ``resume.pt`` into the trainer's ``parts()``, or on a fresh run evaluate the untrained ``model``
+    and save the first resume point. Returns the parts as resumed (those not loaded in place are new
+    objects: take them from here), the batched step reached, and a progress bar over the run's
+    environment steps."""
+    resumed = parts()
+    done = resume_point(run, resumed)
+    if not run.metrics:
+        run.evaluate(model, 0, {})
+        save_point(run, parts(), 0)
+    batched_steps = config.total_steps // config.num_envs
+    bar = tqdm(
+        total=batched_steps * config.num_envs,
+        initial=done * config.num_envs,
+        desc=f"{name} {config.task}",
+        unit="step",
+        unit_scale=True,
+        disable=not progress,
+    )
+    return resumed, done, bar
+
+
+def finish_steps(run: Run, bar: tqdm, model: Policy, extras: dict[str, Any]) -> TrainResult:
+    """End the step loop of ``start_steps``: close its bar, write the run's final files
+    (``Run.finish``, ``extras`` saved beside the policy) and remove its resume point."""
+    bar.close()
+    result = run.finish(model, extras)
+    remove_resume_state(run.out)
+    return result

@@ -51,12 +51,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
-from tqdm.auto import tqdm
 
-from goalprox_tutorial.baselines.common import StepLogs, evaluate_if_due, expert_transitions
+from goalprox_tutorial.baselines.common import StepLogs, evaluate_if_due, expert_transitions, finish_steps, start_steps
 from goalprox_tutorial.config import DDPGConfig, GoalGAILConfig, TrainConfig
 from goalprox_tutorial.ppo import RunningMeanStd
-from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
@@ -429,20 +427,8 @@ def _train_ddpg_her(
             "generator": run.generator,
         }
 
-    resumed = parts()
-    done = resume_point(run, resumed)
+    resumed, done, bar = start_steps(run, parts, actor, config, config.method, progress)
     obs, lengths, credit = resumed["obs"], resumed["lengths"], resumed["credit"]
-    if not run.metrics:
-        run.evaluate(actor, 0, {})
-        save_point(run, parts(), 0)
-    bar = tqdm(
-        total=batched_steps * config.num_envs,
-        initial=done * config.num_envs,
-        desc=f"{config.method} {config.task}",
-        unit="step",
-        unit_scale=True,
-        disable=not progress,
-    )
     for step in range(done + 1, batched_steps + 1):
         with run.autocast:
             rollout, obs = collect_rollout(env, explorer, obs, 1)  # one step of every environment
@@ -472,8 +458,5 @@ def _train_ddpg_her(
         bar.update(config.num_envs)
         if evaluate_if_due(run, actor, config, step, logs, parts):
             break
-    bar.close()
     extras = {"critic": critic.state_dict(), **({"discriminator": discriminator.state_dict()} if imitation else {})}
-    result = run.finish(actor, extras)
-    remove_resume_state(run.out)
-    return result
+    return finish_steps(run, bar, actor, extras)

@@ -39,7 +39,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 from torch.distributions import Categorical
-from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import (
     ActionNetwork,
@@ -48,10 +47,11 @@ from goalprox_tutorial.baselines.common import (
     balanced_batch,
     evaluate_if_due,
     expert_transitions,
+    finish_steps,
+    start_steps,
 )
 from goalprox_tutorial.baselines.sqil_continuous import train_sqil_continuous
 from goalprox_tutorial.config import TrainConfig
-from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
@@ -155,20 +155,8 @@ def train_sqil(
             "generator": run.generator,
         }
 
-    resumed = parts()
-    done = resume_point(run, resumed)
+    resumed, done, bar = start_steps(run, parts, q_network, config, "sqil", progress)
     obs = resumed["obs"]
-    if not run.metrics:
-        run.evaluate(q_network, 0, {})
-        save_point(run, parts(), 0)
-    bar = tqdm(
-        total=batched_steps * config.num_envs,
-        initial=done * config.num_envs,
-        desc=f"sqil {config.task}",
-        unit="step",
-        unit_scale=True,
-        disable=not progress,
-    )
     for step in range(done + 1, batched_steps + 1):
         with run.autocast:
             rollout, obs = collect_rollout(env, q_network, obs, 1)  # one step of every environment
@@ -191,7 +179,4 @@ def train_sqil(
         bar.update(config.num_envs)
         if evaluate_if_due(run, q_network, config, step, logs, parts):
             break
-    bar.close()
-    result = run.finish(q_network, {"target": target_network.state_dict()})
-    remove_resume_state(run.out)
-    return result
+    return finish_steps(run, bar, q_network, {"target": target_network.state_dict()})

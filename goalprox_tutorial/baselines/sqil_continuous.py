@@ -34,7 +34,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
-from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import (
     StepLogs,
@@ -42,9 +41,10 @@ from goalprox_tutorial.baselines.common import (
     balanced_batch,
     evaluate_if_due,
     expert_transitions,
+    finish_steps,
+    start_steps,
 )
 from goalprox_tutorial.config import TrainConfig
-from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task, make_env
@@ -206,20 +206,8 @@ def train_sqil_continuous(
     def parts() -> dict[str, Any]:  # what resuming needs (resume.py); the expert buffer is the demos'
         return {"env": env, "obs": obs, "sac": sac, "agent": agent, "logs": logs, "generator": run.generator}
 
-    resumed = parts()
-    done = resume_point(run, resumed)
+    resumed, done, bar = start_steps(run, parts, sac.actor, config, "sqil", progress)
     obs = resumed["obs"]
-    if not run.metrics:
-        run.evaluate(sac.actor, 0, {})
-        save_point(run, parts(), 0)
-    bar = tqdm(
-        total=batched_steps * config.num_envs,
-        initial=done * config.num_envs,
-        desc=f"sqil {config.task}",
-        unit="step",
-        unit_scale=True,
-        disable=not progress,
-    )
     for step in range(done + 1, batched_steps + 1):
         with run.autocast:
             rollout, obs = collect_rollout(env, sac.actor, obs, 1)  # one step of every environment
@@ -230,7 +218,4 @@ def train_sqil_continuous(
         bar.update(config.num_envs)
         if evaluate_if_due(run, sac.actor, config, step, logs, parts):
             break
-    bar.close()
-    result = run.finish(sac.actor, sac.state_dict())
-    remove_resume_state(run.out)
-    return result
+    return finish_steps(run, bar, sac.actor, sac.state_dict())
