@@ -174,7 +174,7 @@ def evaluate_if_due(
 
 
 def start_steps(
-    run: Run, parts: Callable[[], dict[str, Any]], model: Policy, config: TrainConfig, name: str, progress: bool
+    run: Run, parts: Callable[[], dict[str, Any]], model: Policy, config: TrainConfig, progress: bool
 ) -> tuple[dict[str, Any], int, tqdm]:
     """Begin the step loop of a trainer without PPO (GoalGAIL, DDPG + HER, SQIL): load ``run``'s
     ``resume.pt`` into the trainer's ``parts()``, or on a fresh run evaluate the untrained ``model``
@@ -190,7 +190,7 @@ def start_steps(
     bar = tqdm(
         total=batched_steps * config.num_envs,
         initial=done * config.num_envs,
-        desc=f"{name} {config.task}",
+        desc=f"{config.method} {config.task}",
         unit="step",
         unit_scale=True,
         disable=not progress,

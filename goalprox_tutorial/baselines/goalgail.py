@@ -427,7 +427,7 @@ def _train_ddpg_her(
             "generator": run.generator,
         }
 
-    resumed, done, bar = start_steps(run, parts, actor, config, config.method, progress)
+    resumed, done, bar = start_steps(run, parts, actor, config, progress)
     obs, lengths, credit = resumed["obs"], resumed["lengths"], resumed["credit"]
     for step in range(done + 1, batched_steps + 1):
         with run.autocast:

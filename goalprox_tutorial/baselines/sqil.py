@@ -155,7 +155,7 @@ def train_sqil(
             "generator": run.generator,
         }
 
-    resumed, done, bar = start_steps(run, parts, q_network, config, "sqil", progress)
+    resumed, done, bar = start_steps(run, parts, q_network, config, progress)
     obs = resumed["obs"]
     for step in range(done + 1, batched_steps + 1):
         with run.autocast:

@@ -206,7 +206,7 @@ def train_sqil_continuous(
     def parts() -> dict[str, Any]:  # what resuming needs (resume.py); the expert buffer is the demos'
         return {"env": env, "obs": obs, "sac": sac, "agent": agent, "logs": logs, "generator": run.generator}
 
-    resumed, done, bar = start_steps(run, parts, sac.actor, config, "sqil", progress)
+    resumed, done, bar = start_steps(run, parts, sac.actor, config, progress)
     obs = resumed["obs"]
     for step in range(done + 1, batched_steps + 1):
         with run.autocast:

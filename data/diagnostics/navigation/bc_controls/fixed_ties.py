@@ -12,10 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from action_ties import shortest_path_actions  # this folder's script
 
 from goalprox_tutorial import demos, experts, training
-from goalprox_tutorial.baselines.common import expert_transitions
-from goalprox_tutorial.tasks import navigation
 
 torch.set_num_threads(1)
 out = Path(sys.argv[1])
@@ -25,11 +24,7 @@ fixed.metadata["expert"] = "bfs_shortest_path_lowest_index_ties"
 demos.save_demos(fixed, out / "demos_fixed_ties")
 random_ties = demos.load_demos(training.TrainConfig.for_task("navigation", coverage=1.0).demos_path())
 assert np.array_equal(fixed.lengths, random_ties.lengths), "the same episodes have the same shortest lengths"
-states = expert_transitions(fixed).states.numpy()
-distances = experts.shortest_distances(
-    states[..., navigation.WALL].astype(bool), experts.channel_cells(states, navigation.GOAL)
-)
-ties = experts.optimal_actions(distances, experts.channel_cells(states, navigation.AGENT)).sum(1) > 1
+ties = shortest_path_actions(fixed).sum(1) > 1
 print(f"{fixed.num_transitions} transitions; states with a tie: {ties.mean():.3f}")
 for name, path in (("random ties (the committed demos)", None), ("fixed ties", out / "demos_fixed_ties")):
     for seed in (0, 1, 2):
