@@ -66,7 +66,10 @@ def _command_line(argv: list[str]) -> str:
 def _demos(args: argparse.Namespace, argv: list[str]) -> None:
     start = time.perf_counter()
     num_demos = TASKS[args.task].num_demos if args.num_demos is None else args.num_demos
-    expert = trained_expert(ANT_EXPERT) if args.task == "ant_reach" else None  # a trained policy
+    expert = None  # the task's own
+    if args.task == "ant_reach":  # a trained policy, the same for every batch
+        trained = trained_expert(ANT_EXPERT)
+        expert = lambda env, seed: trained  # noqa: E731
     demos = collect_demos(
         args.task,
         num_demos=num_demos,

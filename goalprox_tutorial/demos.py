@@ -118,7 +118,11 @@ class Demonstrations:
 MAZE_EXPERT_NOISE = 0.5  # std of the Gaussian action noise of the MAZE2D expert (authors' code)
 
 
-def expert_policy(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
+Expert = tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]]
+"""A function obs (N, *state) -> actions (N, ...) for every copy of a batch, and its description."""
+
+
+def expert_policy(task: str, env: Any, seed: int) -> Expert:
     """The expert of ``task`` for the freshly reset batch ``env`` (only NAVIGATION's reads it: the
     layouts; the others take None): a function obs -> actions for every copy, and its description
     for the metadata."""
@@ -139,7 +143,8 @@ def expert_policy(task: str, env: Any, seed: int) -> tuple[Callable[[np.ndarray]
         return scripted, {"expert": name}
     if task == "ant_reach":
         raise ValueError(
-            "ANT REACH's expert is a trained policy: collect_demos(..., expert=training.trained_expert(ANT_EXPERT)), "
+            "ANT REACH's expert is a trained policy: collect_demos(..., expert=lambda env, seed: "
+            "training.trained_expert(ANT_EXPERT)), "
             "as python -m goalprox_tutorial demos --task ant_reach does"
         )
     if task == "hand_rotate":
@@ -190,7 +195,7 @@ def collect_demos(
     coverage: float = 1.0,
     max_steps: int | None = None,
     noise: float | None = None,
-    expert: tuple[Callable[[np.ndarray], np.ndarray], dict[str, Any]] | None = None,
+    expert: Callable[[Any, int], Expert] | None = None,
     state_layout: str | None = None,
 ) -> Demonstrations:
     """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``
@@ -200,9 +205,10 @@ def collect_demos(
     Episodes are the first episode of environment seeds ``seed, seed + 1, ...``, played
     ``num_demos`` at a time in one batched environment; only episodes that reach the goal are
     kept, in seed order, until there are ``num_demos`` (NAVIGATION's BFS expert is optimal, so
-    there a failure is an error). Every trajectory ends at its goal. ``expert`` (a function
-    obs -> actions and its description) replaces the task's own (``expert_policy``); ANT REACH's
-    is a trained policy, ``training.trained_expert(ANT_EXPERT)``. ``state_layout`` (FETCH: "paper"
+    there a failure is an error). Every trajectory ends at its goal. ``expert(env, seed)``, called
+    on each freshly reset batch as the task's own ``expert_policy(task, env, seed)`` is, replaces
+    it; ANT REACH's is a trained policy, ``lambda env, seed: training.trained_expert(ANT_EXPERT)``.
+    ``state_layout`` (FETCH: "paper"
     or "authors", ``fetch.STATE_LAYOUTS``; None = the task's default) is the environments'.
     """
     spec = get_task(task)
@@ -221,7 +227,7 @@ def collect_demos(
     played = 0
     while len(kept_obs) < num_demos:
         obs, _ = env.reset(seed=seed + played)
-        act, description = expert_policy(task, env, seed + played) if expert is None else expert
+        act, description = expert_policy(task, env, seed + played) if expert is None else expert(env, seed + played)
         observations, actions, succeeded = _first_episodes(env, act, obs)
         if task == "navigation" and not succeeded.all():
             raise RuntimeError("the expert failed to reach a goal within the time limit")

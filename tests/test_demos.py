@@ -162,6 +162,23 @@ def test_collect_demos_is_deterministic_and_validates():
         collect_demos("navigation", num_demos=1, seed=0, coverage=0)
 
 
+def test_a_given_expert_is_built_from_each_freshly_reset_batch():
+    from goalprox_tutorial.experts import bfs_expert_actions, shortest_distances
+
+    calls = []
+
+    def lowest_index_ties(env, seed):  # NAVIGATION's expert needs the batch's layouts
+        calls.append(seed)
+        distances = shortest_distances(env.walls, env.goal)
+        return (lambda obs: bfs_expert_actions(distances, env.agent)), {"expert": "lowest_index_ties"}
+
+    fixed = collect_demos("navigation", num_demos=5, seed=3, expert=lowest_index_ties)
+    own = collect_demos("navigation", num_demos=5, seed=3)
+    assert calls == [3] and fixed.metadata["expert"] == "lowest_index_ties"
+    np.testing.assert_array_equal(fixed.lengths, own.lengths)  # the same episodes, shortest paths both
+    assert any(not np.array_equal(x, y) for x, y in zip(fixed.actions, own.actions))  # ties broken otherwise
+
+
 def test_collect_demos_with_a_too_short_time_limit_fails():
     with pytest.raises(RuntimeError, match="time limit"):
         collect_demos("navigation", num_demos=50, seed=0, max_steps=2)

@@ -18,9 +18,16 @@ from goalprox_tutorial import demos, experts, training
 
 torch.set_num_threads(1)
 out = Path(sys.argv[1])
-demos.bfs_expert_actions = lambda distances, agent, rng=None: experts.bfs_expert_actions(distances, agent)
-fixed = demos.collect_demos("navigation", num_demos=250, seed=0, coverage=1.0)
-fixed.metadata["expert"] = "bfs_shortest_path_lowest_index_ties"
+
+
+def lowest_index_ties(env, seed):
+    """The BFS expert of the freshly reset batch ``env``, its ties broken by the lowest index."""
+    distances = experts.shortest_distances(env.walls, env.goal)
+    act = lambda obs: experts.bfs_expert_actions(distances, env.agent)  # noqa: E731
+    return act, {"expert": "bfs_shortest_path_lowest_index_ties"}
+
+
+fixed = demos.collect_demos("navigation", num_demos=250, seed=0, coverage=1.0, expert=lowest_index_ties)
 demos.save_demos(fixed, out / "demos_fixed_ties")
 random_ties = demos.load_demos(training.TrainConfig.for_task("navigation", coverage=1.0).demos_path())
 assert np.array_equal(fixed.lengths, random_ties.lengths), "the same episodes have the same shortest lengths"
