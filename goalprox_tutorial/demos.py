@@ -207,9 +207,9 @@ def collect_demos(
     kept, in seed order, until there are ``num_demos`` (NAVIGATION's BFS expert is optimal, so
     there a failure is an error). Every trajectory ends at its goal. ``expert(env, seed)``, called
     on each freshly reset batch as the task's own ``expert_policy(task, env, seed)`` is, replaces
-    it; ANT REACH's is a trained policy, ``lambda env, seed: training.trained_expert(ANT_EXPERT)``.
-    ``state_layout`` (FETCH: "paper"
-    or "authors", ``fetch.STATE_LAYOUTS``; None = the task's default) is the environments'.
+    it; ANT REACH's is a trained policy, ``lambda env, seed: trained`` for ``trained =
+    training.trained_expert(ANT_EXPERT)``. ``state_layout`` (FETCH: "paper" or "authors",
+    ``fetch.STATE_LAYOUTS``; None = the task's default) is the environments'.
     """
     spec = get_task(task)
     check_int("num_demos", num_demos, 1)
