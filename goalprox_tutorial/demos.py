@@ -143,9 +143,9 @@ def expert_policy(task: str, env: Any, seed: int) -> Expert:
         return scripted, {"expert": name}
     if task == "ant_reach":
         raise ValueError(
-            "ANT REACH's expert is a trained policy: collect_demos(..., expert=lambda env, seed: "
-            "training.trained_expert(ANT_EXPERT)), "
-            "as python -m goalprox_tutorial demos --task ant_reach does"
+            "ANT REACH's expert is a trained policy: collect_demos(..., expert=lambda env, seed: trained) "
+            "with trained = training.trained_expert(ANT_EXPERT), as python -m goalprox_tutorial demos "
+            "--task ant_reach does"
         )
     if task == "hand_rotate":
         path = HAND_EXPERT / GAIT_FILE

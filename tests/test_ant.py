@@ -200,7 +200,9 @@ def test_demonstration_episodes_end_at_the_goal():
 
 
 def test_the_expert_is_a_trained_run_and_its_absence_a_clear_error(tmp_path):
-    with pytest.raises(ValueError, match=r"expert=lambda env, seed: training.trained_expert\(ANT_EXPERT\)"):
+    with pytest.raises(
+        ValueError, match=r"expert=lambda env, seed: trained\) with trained = training.trained_expert\(ANT_EXPERT\)"
+    ):
         demos.collect_demos("ant_reach", 2, seed=0)  # no expert of its own: a trained one is passed
     with pytest.raises(FileNotFoundError, match="train --task ant_reach --method task-reward"):
         trained_expert(tmp_path / "missing")

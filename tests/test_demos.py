@@ -36,6 +36,7 @@ from goalprox_tutorial.demos import (
     metadata_sha256,
     save_demos,
 )
+from goalprox_tutorial.experts import bfs_expert_actions, shortest_distances
 from goalprox_tutorial.tasks import navigation as nav
 
 
@@ -163,8 +164,6 @@ def test_collect_demos_is_deterministic_and_validates():
 
 
 def test_a_given_expert_is_built_from_each_freshly_reset_batch():
-    from goalprox_tutorial.experts import bfs_expert_actions, shortest_distances
-
     calls = []
 
     def lowest_index_ties(env, seed):  # NAVIGATION's expert needs the batch's layouts
