@@ -5,9 +5,10 @@ proximity function did, one line per run.
 
 Finds every goalprox run of FETCH PUSH 1.75x under ``data/results`` and ``data/diagnostics/fetch_push``
 (wherever the 1M and 2M sets live) and labels it by its budget (``config.json``'s ``total_steps``)
-and seed. Panels: goal completion (200 evaluation episodes, stochastic policy); PPO's learning rate
-(linear decay over ``lr_schedule_steps``, or over the run when it is 0); PPO's approximate KL and clip fraction of the last update
-before each evaluation; the proximity function's mean on the update's expert and agent states.
+and seed. Panels: goal completion (200 evaluation episodes, stochastic policy); PPO's learning
+rate (linear decay over ``lr_schedule_steps``, or over the run when it is 0); PPO's approximate KL
+and clip fraction of the last update before each evaluation; the proximity function's mean on the
+update's expert and agent states.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from goalprox_tutorial.experiments import read_metrics  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parents[2]
-SETS = [DATA / "results", DATA / "diagnostics" / "fetch_push" / "rerun_2M", DATA / "diagnostics" / "fetch_push" / "superseded_1M"]
+FETCH_PUSH = DATA / "diagnostics" / "fetch_push"
+SETS = [DATA / "results", FETCH_PUSH / "rerun_2M", FETCH_PUSH / "superseded_1M"]
 
 
 def goalprox_runs() -> dict[str, Path]:
