@@ -3,12 +3,13 @@ proximity function did, one line per run.
 
     python data/diagnostics/fetch_push/goalprox_2M_fall/curves.py [--out curves.png]
 
-Finds every goalprox run of FETCH PUSH 1.75x under ``data/results`` and ``data/diagnostics/fetch_push``
-(wherever the 1M and 2M sets live) and labels it by its budget (``config.json``'s ``total_steps``)
-and seed. Panels: goal completion (200 evaluation episodes, stochastic policy); PPO's learning
-rate (linear decay over ``lr_schedule_steps``, or over the run when it is 0); PPO's approximate KL
-and clip fraction of the last update before each evaluation; the proximity function's mean on the
-update's expert and agent states.
+Finds every goalprox run of FETCH PUSH 1.75x under ``data/results`` and
+``data/diagnostics/fetch_push`` (wherever the 1M and 2M sets live) and labels it by its budget
+(``config.json``'s ``total_steps``) and seed, and adds this folder's controls (``lr5e-4/seed2``),
+labelled by their folder. Panels: goal completion (200 evaluation episodes, stochastic policy);
+PPO's learning rate (linear decay over ``lr_schedule_steps``, or over the run when it is 0); PPO's
+approximate KL and clip fraction of the last update before each evaluation; the proximity function's
+mean on the update's expert and agent states.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ def goalprox_runs() -> dict[str, Path]:
             if (run / "metrics.csv").exists():
                 config = json.loads((run / "config.json").read_text())
                 runs[f"{config['total_steps'] / 1e6:g}M {run.name.replace('seed', 'seed ')}"] = run
+    for run in sorted(HERE.glob("*/seed*")):  # this page's controls, by folder: "lr5e-4 seed 2"
+        runs[f"{run.parent.name} {run.name.replace('seed', 'seed ')}"] = run
     return dict(sorted(runs.items()))
 
 
@@ -63,7 +66,7 @@ def main() -> None:
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
     for label, run in goalprox_runs().items():
         rows = read_metrics(run)
-        style = "-" if label.startswith("2M") else ":"
+        style = {"1M": ":", "2M": "-"}.get(label[:2], "--")
         for ax, (key, title) in zip(axes.flat, panels):
             points = [(r["env_steps"], r[key]) for r in rows if key in r] if key else None
             if key is None:
@@ -73,8 +76,8 @@ def main() -> None:
             ax.set_title(title, fontsize=10)
     for ax in axes[1]:
         ax.set_xlabel("env steps")
-    axes[0, 0].legend(fontsize=7)
-    fig.suptitle("FETCH PUSH 1.75x goalprox: the 1M set (dotted) and the 2M re-run (solid)")
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("FETCH PUSH 1.75x goalprox: the 1M set (dotted), the 2M re-run (solid), controls (dashed)")
     fig.tight_layout()
     fig.savefig(args.out, dpi=100)
     print(f"wrote {args.out}")
