@@ -45,7 +45,8 @@ def goalprox_runs() -> dict[str, Path]:
 
 
 def learning_rate(run: Path, steps: list[float]) -> list[float]:
-    """PPO's learning rate at each of ``steps`` (the package's linear decay)."""
+    """PPO's learning rate at each of ``steps``: the linear decay of ``training.train`` (which sets it per
+    update, from the steps done before it)."""
     config = json.loads((run / "config.json").read_text())
     lr, horizon = config["ppo"]["learning_rate"], config["lr_schedule_steps"] or config["total_steps"]
     return [lr * max(1.0 - s / horizon, 0.0) for s in steps]
@@ -68,10 +69,11 @@ def main() -> None:
         rows = read_metrics(run)
         style = {"1M": ":", "2M": "-"}.get(label[:2], "--")
         for ax, (key, title) in zip(axes.flat, panels):
-            points = [(r["env_steps"], r[key]) for r in rows if key in r] if key else None
-            if key is None:
+            if key is None:  # the learning rate is not logged: the schedule's value at each evaluation
                 steps = [r["env_steps"] for r in rows]
                 points = list(zip(steps, learning_rate(run, steps)))
+            else:
+                points = [(r["env_steps"], r[key]) for r in rows if key in r]
             ax.plot(*zip(*points), style, marker=".", label=label)
             ax.set_title(title, fontsize=10)
     for ax in axes[1]:
