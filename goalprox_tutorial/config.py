@@ -219,6 +219,9 @@ class TrainConfig:
     # FETCH's state: "paper" (the paper's text: goal - object, gripper - object, joints) or "authors"
     # (their code's absolute positions, fetch.AUTHORS_STATE_LAYOUT; demonstrations collected with it)
     state_layout: str = "paper"
+    # ANT REACH's training episodes (not evaluation) also end when the ant is unhealthy: too low,
+    # too high or upside down (ant.unhealthy; the authors' expert check, switched off in their code)
+    terminate_unhealthy: bool = False
     seed: int = 0  # of the networks, the sampling and the training environments
     total_steps: int = 2_000_000  # environment steps
     # PPO's learning rate decays linearly to 0 over this many steps (0 = over total_steps). The
@@ -330,7 +333,8 @@ class TrainConfig:
         if evaluation:
             max_steps = self.eval_max_steps or get_task(self.task).default_max_steps
         layout = {} if self.state_layout == "paper" else {"state_layout": self.state_layout}
-        return {"max_steps": max_steps, **knob, **layout}
+        unhealthy = {"terminate_unhealthy": True} if self.terminate_unhealthy and not evaluation else {}
+        return {"max_steps": max_steps, **knob, **layout, **unhealthy}
 
     def demos_path(self) -> Path:
         if self.demos:
@@ -359,6 +363,9 @@ class TrainConfig:
                 f"state_layout {self.state_layout!r} is not one of {self.task}'s: "
                 f"{list(spec.state_layouts or ['paper'])}"
             )
+        if self.terminate_unhealthy and not spec.ends_unhealthy:
+            tasks = [name for name, task in TASKS.items() if task.ends_unhealthy]
+            raise ValueError(f"terminate_unhealthy is for {tasks} only; {self.task}'s episodes have no unhealthy end")
         if self.proximity.action_input and self.proximity.agent_data != "acted":
             raise ValueError(
                 "proximity.action_input needs proximity.agent_data='acted' (the actions of the states acted in)"

@@ -199,6 +199,23 @@ def test_demonstration_episodes_end_at_the_goal():
     assert get_task("ant_reach").demo_params == {"terminate_on_success": True}
 
 
+def test_unhealthy_ants_end_the_training_episodes_that_ask_for_it():
+    """Too high (a leap: z > 1.0), upside down, or healthy; only ``terminate_unhealthy`` ends them."""
+    for ends in (False, True):
+        env = ant.AntReachVecEnv(3, seed=0, terminate_unhealthy=ends)
+        env.qpos[0, 2] = 1.5
+        env.qpos[1, 3:7] = (0.0, 1.0, 0.0, 0.0)  # half a turn about x: on its back
+        assert ant.unhealthy(env.qpos).tolist() == [True, True, False]
+        _, _, terminated, truncated, _ = env.step(np.zeros((3, 8)))
+        assert terminated.tolist() == [ends, ends, False] and not truncated.any()
+        assert ("terminate_unhealthy" in env.params) == ends  # demonstrations' params are unchanged
+    config = TrainConfig.for_task("ant_reach", terminate_unhealthy=True, method="task-reward")
+    config.validate()
+    assert config.env_params()["terminate_unhealthy"] and "terminate_unhealthy" not in config.env_params(True)
+    with pytest.raises(ValueError, match="terminate_unhealthy is for \\['ant_reach'\\] only; maze2d"):
+        TrainConfig.for_task("maze2d", terminate_unhealthy=True).validate()
+
+
 def test_the_expert_is_a_trained_run_and_its_absence_a_clear_error(tmp_path):
     with pytest.raises(
         ValueError, match=r"expert=lambda env, seed: trained\) with trained = training.trained_expert\(ANT_EXPERT\)"

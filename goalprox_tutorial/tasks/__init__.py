@@ -31,6 +31,7 @@ class TaskSpec:
     ``first_invalid_state`` (or None) checks states against the task's encoding beyond their shape.
     ``state_layouts`` (FETCH) names other layouts of the same shape, chosen by the environment
     parameter ``state_layout``; ``layout_for`` gives the layout of an environment's parameters.
+    ``ends_unhealthy`` (ANT REACH): the environment takes ``terminate_unhealthy``, for training an expert.
     """
 
     name: str
@@ -50,6 +51,7 @@ class TaskSpec:
     # task's encoding, or None; demonstrations are checked with it on load (NAVIGATION's one-hot grid)
     first_invalid_state: Callable[[np.ndarray, np.ndarray], tuple[int, str] | None] | None = None
     state_layouts: dict[str, tuple[str, ...]] | None = None
+    ends_unhealthy: bool = False
 
     def layout_for(self, params: dict[str, Any]) -> tuple[str, ...]:
         """The state layout of an environment with ``params`` (its ``state_layout``, if any)."""
@@ -137,6 +139,7 @@ TASKS: dict[str, TaskSpec] = {
         demo_setting=0.0,
         make_vec=ant.AntReachVecEnv,
         make_single=ant.AntReachEnv,
+        ends_unhealthy=True,
     ),
     "hand_rotate": TaskSpec(
         name="hand_rotate",

@@ -30,7 +30,9 @@ uniform in [0, pi] (ahead of the ant or to its sides). The episode lasts ``max_s
 the torso has been within ``SUCCESS_DISTANCE`` = 0.5 m of the goal (the authors' ``found_goal``,
 counted once reached): ``info["at_goal"]`` is the current step's, ``info["success"]`` stays True for
 the rest of the episode. Demonstrations use ``terminate_on_success=True``: each ends at its first
-success, at the goal.
+success, at the goal. ``terminate_unhealthy=True`` (for training the expert only) also ends an
+episode when ``unhealthy``: the torso below 0.2 m or above 1.0 m (the bounds of the authors'
+expert check, ``is_expert``, which their code leaves switched off) or upside down.
 Reward (for training an expert, the authors' reaching reward): ``1 - d / 5 - 0.005 |a|^2`` (their
 contact term is 0, as the forces are).
 Generalisation knob: ``noise`` (0, 0.01, 0.03, 0.05) on the initial joints; demonstrations use 0.
@@ -63,6 +65,7 @@ GOAL_DISTANCE = 5.0
 GOAL_ANGLES = (0.0, np.pi)
 SUCCESS_DISTANCE = 0.5  # the authors' test: distance / 5 < 0.1
 VELOCITY_NOISE = 0.005
+HEALTHY_HEIGHT = (0.2, 1.0)  # torso heights (m) of the authors' is_expert check
 NOISE_LEVELS = (0.0, 0.01, 0.03, 0.05)  # the paper's settings of the knob
 DEFAULT_MAX_STEPS = 50
 CONTROL_COST = 0.005  # the authors' 0.5 * 1e-2
@@ -131,6 +134,17 @@ def sample_episodes(seeds: np.ndarray, episodes: np.ndarray, noise: float) -> tu
     return qpos, qvel, goal
 
 
+def unhealthy(qpos: np.ndarray) -> np.ndarray:
+    """(N,) bool for qpos (N, 22): the torso outside ``HEALTHY_HEIGHT`` (the authors' expert check)
+    or upside down, its up axis below the horizon (in place of the authors' torso-floor contact
+    test, which the batched rollout does not report and which misses an ant resting on its back:
+    its torso sphere, radius 0.25 m, then stays about 1.7 cm above the floor, outside the 1 cm
+    contact margin)."""
+    height, (x, y) = qpos[:, 2], (qpos[:, 4], qpos[:, 5])  # quaternion (w, x, y, z) at qpos[:, 3:7]
+    up_z = 1.0 - 2.0 * (x**2 + y**2)  # z of the torso's up axis in the world frame
+    return (height < HEALTHY_HEIGHT[0]) | (height > HEALTHY_HEIGHT[1]) | (up_z < 0.0)
+
+
 def step_physics(qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One environment step of every copy: qpos (N, 22), qvel (N, 20), actions (N, 8) in [-1, 1]
     (clipped) -> new qpos, qvel; ``FRAME_SKIP`` physics steps, all copies in one ``mujoco.rollout``."""
@@ -178,11 +192,13 @@ class AntReachVecEnv(BatchedTaskEnv):
         terminate_on_success: bool = False,
         seed: int | None = None,
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
+        terminate_unhealthy: bool = False,
     ) -> None:
         action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
         super().__init__(num_envs, max_steps, state_box(STATE_SHAPE), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
         self.terminate_on_success = bool(terminate_on_success)
+        self.terminate_unhealthy = bool(terminate_unhealthy)
         if seed is not None:
             self.reset(seed=seed)
 
@@ -194,6 +210,7 @@ class AntReachVecEnv(BatchedTaskEnv):
             "max_steps": self.max_steps,
             "terminate_on_success": self.terminate_on_success,
             "success_distance": SUCCESS_DISTANCE,
+            **({"terminate_unhealthy": True} if self.terminate_unhealthy else {}),
         }
 
     def _allocate(self) -> None:
@@ -226,6 +243,8 @@ class AntReachVecEnv(BatchedTaskEnv):
         self.found_goal |= at_goal
         reward = reaching_reward(self.observe(), actions)
         terminated = at_goal if self.terminate_on_success else np.zeros(self.num_envs, dtype=bool)
+        if self.terminate_unhealthy:
+            terminated = terminated | unhealthy(self.qpos)
         return reward.astype(np.float32), terminated, {"success": self.found_goal.copy(), "at_goal": at_goal}
 
 
