@@ -134,15 +134,20 @@ def sample_episodes(seeds: np.ndarray, episodes: np.ndarray, noise: float) -> tu
     return qpos, qvel, goal
 
 
+def torso_up_z(qpos: np.ndarray) -> np.ndarray:
+    """(N,) the world z of the torso's up axis for qpos (N, 22): 1 upright, below 0 upside down."""
+    x, y = qpos[:, 4], qpos[:, 5]  # of the torso's quaternion (w, x, y, z) at qpos[:, 3:7]
+    return 1.0 - 2.0 * (x**2 + y**2)
+
+
 def unhealthy(qpos: np.ndarray) -> np.ndarray:
     """(N,) bool for qpos (N, 22): the torso outside ``HEALTHY_HEIGHT`` (the authors' expert check)
     or upside down, its up axis below the horizon (in place of the authors' torso-floor contact
     test, which the batched rollout does not report and which misses an ant resting on its back:
     its torso sphere, radius 0.25 m, then stays about 1.7 cm above the floor, outside the 1 cm
     contact margin)."""
-    height, (x, y) = qpos[:, 2], (qpos[:, 4], qpos[:, 5])  # quaternion (w, x, y, z) at qpos[:, 3:7]
-    up_z = 1.0 - 2.0 * (x**2 + y**2)  # z of the torso's up axis in the world frame
-    return (height < HEALTHY_HEIGHT[0]) | (height > HEALTHY_HEIGHT[1]) | (up_z < 0.0)
+    height = qpos[:, 2]
+    return (height < HEALTHY_HEIGHT[0]) | (height > HEALTHY_HEIGHT[1]) | (torso_up_z(qpos) < 0.0)
 
 
 def step_physics(qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

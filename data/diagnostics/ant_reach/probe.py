@@ -40,7 +40,7 @@ def main() -> None:
             q = env.qpos
             distance.append(np.linalg.norm(env.goal - env.torso_xy, axis=1))
             height.append(q[:, 2].copy())
-            up_z.append(1.0 - 2.0 * (q[:, 4] ** 2 + q[:, 5] ** 2))
+            up_z.append(ant.torso_up_z(q))
             if not goals:
                 goals.append(env.goal.copy())
 
