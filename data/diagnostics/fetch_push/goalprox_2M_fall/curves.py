@@ -28,7 +28,7 @@ from goalprox_tutorial.experiments import read_metrics  # noqa: E402
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parents[2]
 FETCH_PUSH = DATA / "diagnostics" / "fetch_push"
-SETS = [DATA / "results", FETCH_PUSH / "rerun_2M", FETCH_PUSH / "superseded_1M"]
+SETS = [DATA / "results", FETCH_PUSH / "superseded_1M"]  # the 2M set, the 1M set
 
 
 def goalprox_runs() -> dict[str, Path]:

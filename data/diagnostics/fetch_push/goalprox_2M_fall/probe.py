@@ -26,7 +26,7 @@ from goalprox_tutorial.tasks import fetch
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parents[2]
-RERUN = [DATA / "results", DATA / "diagnostics" / "fetch_push" / "rerun_2M"]
+RESULTS = DATA / "results"  # the 2M set
 REACH, MOVED = 0.05, 0.02  # metres (the block is 5 cm wide: a pushing gripper stays > 2.5 cm from its centre)
 
 
@@ -93,11 +93,7 @@ def main() -> None:
     parser.add_argument("runs", nargs="*", type=Path)
     args = parser.parse_args()
     runs = args.runs or [
-        *(
-            run.parent
-            for root in RERUN
-            for run in sorted(root.glob("fetch_push/noise1.75/goalprox/seed*/checkpoint.pt"))
-        ),
+        *(run.parent for run in sorted(RESULTS.glob("fetch_push/noise1.75/goalprox/seed*/checkpoint.pt"))),
         *(run.parent for run in sorted(HERE.glob("*/seed*/checkpoint.pt"))),
     ]
     for row, run in enumerate(runs):  # a markdown table, one row per run
