@@ -1,10 +1,14 @@
 """ANT REACH: the model (the authors' settings on gymnasium's ant), the 132-d state, episodes
-(goal at 5 m, success once within 0.5 m, never an early end), the noise knob and the contact
-forces that a step leaves at 0 (batch == singles, seeding and bad actions: test_task_contract.py)."""
+(goal at 5 m, success once within 0.5 m, never an early end), the noise knob, the contact
+forces that a step leaves at 0, and the committed expert and demonstrations (batch == singles,
+seeding and bad actions: test_task_contract.py)."""
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 
 import gymnasium as gym
 import mujoco
@@ -12,6 +16,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.vector import AutoresetMode
+from helpers import DEMOS_ROOT, REPO_ROOT
 
 from goalprox_tutorial import demos, make_env, rendering
 from goalprox_tutorial.baselines.oracle import TaskReward
@@ -231,3 +236,44 @@ def test_the_expert_is_a_trained_run_and_its_absence_a_clear_error(tmp_path):
     actions = act(obs)
     assert actions.shape == (3, 8) and np.array_equal(actions, act(obs))  # deterministic
     assert description["expert"] == "ppo_on_the_task_reward"
+
+
+# --- the committed expert and its demonstrations ----------------------------------------------
+FRESH_SEED = 2_000_000  # neither demonstration seeds (0, 1, ...) nor evaluation seeds (1,000,000, ...)
+
+
+def test_the_committed_expert_reaches_at_least_90_percent_of_fresh_goals():
+    act, description = trained_expert(demos.ANT_EXPERT)
+    assert description["expert"] == "ppo_on_the_task_reward"
+    env = ant.AntReachVecEnv(200, seed=FRESH_SEED, autoreset_mode=AutoresetMode.DISABLED)
+    obs, success = env.observe(), np.zeros(200, dtype=bool)
+    for _ in range(ant.DEFAULT_MAX_STEPS):
+        obs, _, _, _, info = env.step(act(obs))
+        success |= info["success"]
+    assert success.mean() >= 0.9
+
+
+def test_the_committed_demonstrations_end_at_their_goals():
+    committed = demos.load_demos(DEMOS_ROOT / "ant_reach_noise0.0", task="ant_reach")
+    assert len(committed) == 1000 and committed.state_shape == ant.STATE_SHAPE
+    assert committed.metadata["params"]["noise"] == 0.0
+    assert committed.metadata["expert"] == "ppo_on_the_task_reward"
+    for states, actions in zip(committed.observations, committed.actions):
+        assert actions.shape == (len(states) - 1, 8)
+        assert np.linalg.norm(states[-1, -2:]) < ant.SUCCESS_DISTANCE  # goal - torso at the last state
+        assert (np.linalg.norm(states[:-1, -2:], axis=1) >= ant.SUCCESS_DISTANCE).all()
+
+
+@pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
+def test_cli_regenerates_the_committed_demonstrations_byte_for_byte(tmp_path):
+    reference = DEMOS_ROOT / "ant_reach_noise0.0"
+    meta = json.loads((reference / demos.METADATA_FILE).read_text())
+    done = subprocess.run(
+        [sys.executable, *meta["command"].split()[1:], "--out", str(tmp_path / "regen")],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "regen" / demos.ARRAYS_FILE).read_bytes() == (reference / demos.ARRAYS_FILE).read_bytes()
