@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from collections import deque
 from pathlib import Path
 
@@ -14,6 +17,20 @@ COMMITTED_COVERAGES = (1.0, 0.75, 0.5, 0.25)
 WALL, EMPTY, AGENT, GOAL = range(4)
 # (row, col) deltas of actions 0 right, 1 down, 2 left, 3 up, written out here on purpose
 DELTAS = {0: (0, 1), 1: (1, 0), 2: (0, -1), 3: (-1, 0)}
+
+
+def regenerate_demos(reference: Path, out: Path, timeout: int = 300) -> Path:
+    """Run the command recorded in ``reference``'s metadata.json with ``--out out``; returns ``out``."""
+    command = json.loads((reference / "metadata.json").read_text())["command"]
+    done = subprocess.run(
+        [sys.executable, *command.split()[1:], "--out", str(out)],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert done.returncode == 0, done.stderr
+    return out
 
 
 def committed_dir(coverage: float) -> Path:

@@ -5,10 +5,7 @@ seeding and bad actions: test_task_contract.py)."""
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
 
 import gymnasium as gym
 import mujoco
@@ -16,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.vector import AutoresetMode
-from helpers import DEMOS_ROOT, REPO_ROOT
+from helpers import DEMOS_ROOT, regenerate_demos
 
 from goalprox_tutorial import demos, make_env, rendering
 from goalprox_tutorial.baselines.oracle import TaskReward
@@ -267,13 +264,5 @@ def test_the_committed_demonstrations_end_at_their_goals():
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 def test_cli_regenerates_the_committed_demonstrations_byte_for_byte(tmp_path):
     reference = DEMOS_ROOT / "ant_reach_noise0.0"
-    meta = json.loads((reference / demos.METADATA_FILE).read_text())
-    done = subprocess.run(
-        [sys.executable, *meta["command"].split()[1:], "--out", str(tmp_path / "regen")],
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert done.returncode == 0, done.stderr
-    assert (tmp_path / "regen" / demos.ARRAYS_FILE).read_bytes() == (reference / demos.ARRAYS_FILE).read_bytes()
+    regen = regenerate_demos(reference, tmp_path / "regen")
+    assert (regen / demos.ARRAYS_FILE).read_bytes() == (reference / demos.ARRAYS_FILE).read_bytes()

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.vector import AutoresetMode
-from helpers import DEMOS_ROOT, REPO_ROOT
+from helpers import DEMOS_ROOT, REPO_ROOT, regenerate_demos
 
 from goalprox_tutorial import load_demos, make_env
 from goalprox_tutorial.baselines.oracle import TaskReward
-from goalprox_tutorial.demos import ARRAYS_FILE, METADATA_FILE
+from goalprox_tutorial.demos import ARRAYS_FILE
 from goalprox_tutorial.experts import fetch_pick_expert_actions, fetch_push_expert_actions
 from goalprox_tutorial.rollouts import collect_rollout
 from goalprox_tutorial.tasks import fetch as fe
@@ -207,16 +207,8 @@ def test_committed_fetch_demos(task, count):
 @pytest.mark.parametrize("name", ["fetch_push_noise1.0", "fetch_pick_noise1.0_authors"])
 def test_cli_regenerates_the_committed_sets_byte_for_byte(tmp_path, name):
     reference = DEMOS_ROOT / name
-    meta = json.loads((reference / METADATA_FILE).read_text())
-    done = subprocess.run(
-        [sys.executable, *meta["command"].split()[1:], "--out", str(tmp_path / "regen")],
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert done.returncode == 0, done.stderr
-    assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
+    regen = regenerate_demos(reference, tmp_path / "regen")
+    assert (regen / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
 
 
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
