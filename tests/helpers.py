@@ -19,8 +19,8 @@ WALL, EMPTY, AGENT, GOAL = range(4)
 DELTAS = {0: (0, 1), 1: (1, 0), 2: (0, -1), 3: (-1, 0)}
 
 
-def regenerate_demos(reference: Path, out: Path, timeout: int = 300) -> Path:
-    """Run the command recorded in ``reference``'s metadata.json with ``--out out``; returns ``out``."""
+def regenerate_demos(reference: Path, out: Path, timeout: int = 300) -> str:
+    """Run the command recorded in ``reference``'s metadata.json with ``--out out``; returns its stdout."""
     command = json.loads((reference / "metadata.json").read_text())["command"]
     done = subprocess.run(
         [sys.executable, *command.split()[1:], "--out", str(out)],
@@ -30,7 +30,7 @@ def regenerate_demos(reference: Path, out: Path, timeout: int = 300) -> Path:
         timeout=timeout,
     )
     assert done.returncode == 0, done.stderr
-    return out
+    return done.stdout
 
 
 def committed_dir(coverage: float) -> Path:

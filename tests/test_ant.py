@@ -256,7 +256,7 @@ def test_the_committed_demonstrations_end_at_their_goals():
     assert committed.metadata["params"]["noise"] == 0.0
     assert committed.metadata["expert"] == "ppo_on_the_task_reward"
     for states, actions in zip(committed.observations, committed.actions):
-        assert actions.shape == (len(states) - 1, 8)
+        assert actions.shape == (len(states) - 1, *ant.ACTION_SHAPE)
         assert np.linalg.norm(states[-1, -2:]) < ant.SUCCESS_DISTANCE  # goal - torso at the last state
         assert (np.linalg.norm(states[:-1, -2:], axis=1) >= ant.SUCCESS_DISTANCE).all()
 
@@ -264,5 +264,5 @@ def test_the_committed_demonstrations_end_at_their_goals():
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 def test_cli_regenerates_the_committed_demonstrations_byte_for_byte(tmp_path):
     reference = DEMOS_ROOT / "ant_reach_noise0.0"
-    regen = regenerate_demos(reference, tmp_path / "regen")
-    assert (regen / demos.ARRAYS_FILE).read_bytes() == (reference / demos.ARRAYS_FILE).read_bytes()
+    regenerate_demos(reference, tmp_path / "regen")
+    assert (tmp_path / "regen" / demos.ARRAYS_FILE).read_bytes() == (reference / demos.ARRAYS_FILE).read_bytes()

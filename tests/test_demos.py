@@ -22,6 +22,7 @@ from helpers import (
     check_states,
     committed_dir,
     python_bfs,
+    regenerate_demos,
     single_cell,
 )
 
@@ -236,15 +237,7 @@ def test_cli_regenerates_the_committed_quarter_set_byte_for_byte(tmp_path):
     meta = json.loads((reference / METADATA_FILE).read_text())
     args = meta["command"].split()[1:]  # drop "python"
     assert args[:2] == ["-m", "goalprox_tutorial"]
-    result = subprocess.run(
-        [sys.executable, *args, "--out", str(out)],
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr
-    assert "wrote 250 demonstrations" in result.stdout
+    assert "wrote 250 demonstrations" in regenerate_demos(reference, out, timeout=120)
     assert (out / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
     new_meta = json.loads((out / METADATA_FILE).read_text())
     assert "versions" in new_meta

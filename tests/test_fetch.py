@@ -207,8 +207,8 @@ def test_committed_fetch_demos(task, count):
 @pytest.mark.parametrize("name", ["fetch_push_noise1.0", "fetch_pick_noise1.0_authors"])
 def test_cli_regenerates_the_committed_sets_byte_for_byte(tmp_path, name):
     reference = DEMOS_ROOT / name
-    regen = regenerate_demos(reference, tmp_path / "regen")
-    assert (regen / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
+    regenerate_demos(reference, tmp_path / "regen")
+    assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
 
 
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)

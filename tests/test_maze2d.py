@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.vector import AutoresetMode
-from helpers import DEMOS_ROOT, REPO_ROOT
+from helpers import DEMOS_ROOT, regenerate_demos
 
 from goalprox_tutorial import load_demos, make_env
 from goalprox_tutorial.baselines.bco import InverseDynamics, UniformPolicy, inverse_update
@@ -273,15 +273,7 @@ def test_committed_maze_demos(coverage):
 def test_cli_regenerates_the_committed_half_set_byte_for_byte(tmp_path):
     reference = DEMOS_ROOT / "maze2d_cov0.5"
     meta = json.loads((reference / METADATA_FILE).read_text())
-    args = meta["command"].split()[1:]
-    done = subprocess.run(
-        [sys.executable, *args, "--out", str(tmp_path / "regen")],
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stderr
+    regenerate_demos(reference, tmp_path / "regen", timeout=120)
     assert (tmp_path / "regen" / ARRAYS_FILE).read_bytes() == (reference / ARRAYS_FILE).read_bytes()
     new_meta = json.loads((tmp_path / "regen" / METADATA_FILE).read_text())
     # the committed metadata.json has no metadata_sha256 entry
