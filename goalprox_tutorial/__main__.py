@@ -255,8 +255,6 @@ def _plot(args: argparse.Namespace, argv: list[str]) -> None:
         raise FileNotFoundError(f"no finished runs (with a final.json) under {results}")
     reference = {setting: paper_numbers(results.name, setting) for setting in curves} if args.paper else None
     colors = {m: f"C{i}" for i, m in enumerate(METHODS)}  # each method its colour in every figure
-    variants = sorted({m for by_method in curves.values() for m in by_method} - set(colors))  # goalprox+P, ...
-    colors.update({m: matplotlib.colormaps["tab20b"](i % 20) for i, m in enumerate(variants)})
     figure = plot_sweep(
         curves,
         args.key,

@@ -14,6 +14,7 @@ import csv
 import dataclasses
 import hashlib
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -89,11 +90,14 @@ def paper_generalisation(task: str, env_steps: int = 2_000_000) -> dict[str, dic
     }
 
 
-def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:
-    """One row per (setting, method): final goal completion mean and std over seeds, and more."""
+def summary_rows(task: str, root: Path = RESULTS_ROOT, methods: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """One row per (setting, method), of ``methods`` only if given: final goal completion mean
+    and std over seeds, and more."""
     rows = []
     for method_dir in sorted((root / task).glob("*/*")):
         setting, method = method_dir.parent.name, method_dir.name
+        if methods is not None and method not in methods:
+            continue
         finals = [read_final(run) for run in finished_runs(task, setting, method, root)]
         if not finals:
             continue
@@ -121,15 +125,16 @@ def summary_rows(task: str, root: Path = RESULTS_ROOT) -> list[dict[str, Any]]:
     return rows
 
 
-def summary_markdown(task: str, root: Path = RESULTS_ROOT) -> str:
-    """The summary rows as a markdown table (for the README and issue notes): goal completion on
-    the fixed evaluation episodes, and on the last 100 training episodes (the authors' measure)."""
+def summary_markdown(task: str, root: Path = RESULTS_ROOT, methods: Sequence[str] | None = None) -> str:
+    """The summary rows (of ``methods`` only if given) as a markdown table (for the README and
+    issue notes): goal completion on the fixed evaluation episodes, and on the last 100 training
+    episodes (the authors' measure)."""
     lines = [
         "| setting | method | seeds | goal completion (mean ± std) | deterministic | last 100 training episodes "
         "| env steps | steps to 95% | minutes |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for row in summary_rows(task, root):
+    for row in summary_rows(task, root, methods):
         train = (
             "-"
             if row["train_goal_completion_mean"] is None
@@ -155,18 +160,21 @@ def _setting_order(setting: str) -> tuple[str, float]:
     return prefix, -number if prefix == "cov" else number
 
 
-def load_curves(task_dir: Path) -> dict[str, dict[str, list[list[dict[str, float]]]]]:
-    """The metric rows of every finished run under ``task_dir`` (``<root>/<task>``):
+def load_curves(
+    task_dir: Path, methods: Sequence[str] | None = None
+) -> dict[str, dict[str, list[list[dict[str, float]]]]]:
+    """The metric rows of every finished run under ``task_dir`` (``<root>/<task>``), of
+    ``methods`` only if given (e.g. the named methods without the variants ``goalprox+P``):
     ``curves[setting][method]`` is a list of runs, one list of rows per seed. Settings run from
     easy to hard; methods follow ``training.METHODS``, unknown names last."""
     task_dir = Path(task_dir)
     curves: dict[str, dict[str, list[list[dict[str, float]]]]] = {}
     for setting_dir in sorted((d for d in task_dir.glob("*") if d.is_dir()), key=lambda d: _setting_order(d.name)):
-        methods = sorted(
-            (d.name for d in setting_dir.glob("*") if d.is_dir()),
+        found = sorted(
+            (d.name for d in setting_dir.glob("*") if d.is_dir() and (methods is None or d.name in methods)),
             key=lambda m: (METHODS.index(m) if m in METHODS else len(METHODS), m),
         )
-        runs = {m: finished_runs(task_dir.name, setting_dir.name, m, task_dir.parent) for m in methods}
+        runs = {m: finished_runs(task_dir.name, setting_dir.name, m, task_dir.parent) for m in found}
         if any(runs.values()):
             curves[setting_dir.name] = {m: [read_metrics(r) for r in found] for m, found in runs.items() if found}
     return curves

@@ -3,6 +3,7 @@ curves, and the sweep figure of ``python -m goalprox_tutorial plot`` (cf. the pa
 
 from __future__ import annotations
 
+import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
@@ -275,7 +276,8 @@ def plot_sweep(
 ) -> Figure:
     """One panel per setting (``curves[setting][method]``: runs' metric rows, as
     ``experiments.load_curves`` reads them), mean +- std across seeds, one colour per method in
-    every panel (``colors``, or the order of first appearance), one legend for the figure.
+    every panel (``colors``, or the order of first appearance; a method ``colors`` lacks gets one
+    of its own), one legend for the figure.
     ``reference[setting][method]`` (e.g. ``experiments.paper_numbers``) is drawn as a triangle
     of the method's colour on the panel's right edge."""
     if not curves:
@@ -284,7 +286,9 @@ def plot_sweep(
     if key not in logged:
         raise ValueError(f"no run logs {key!r}; logged: {', '.join(sorted(logged))}")
     methods = list(dict.fromkeys(method for by_method in curves.values() for method in by_method))
-    colors = colors or {method: f"C{i}" for i, method in enumerate(methods)}
+    colors = dict(colors or {method: f"C{i}" for i, method in enumerate(methods)})
+    uncoloured = [m for m in methods if m not in colors]  # e.g. variants goalprox+P beside named methods
+    colors.update({m: matplotlib.colormaps["tab20b"](i % 20) for i, m in enumerate(uncoloured)})
     width = max(4.2 * len(curves), 1.3 * len(methods) + 1.5)  # room for the title and the legend
     fig, axes = plt.subplots(1, len(curves), figsize=(width, 3.8), sharey=True, squeeze=False)
     for ax, (setting, by_method) in zip(axes[0], curves.items()):

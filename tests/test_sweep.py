@@ -107,6 +107,16 @@ def test_curves_are_read_by_setting_and_method_and_plotted(tmp_path):
     assert list(curves["cov0.25"]) == ["gaifo-s", "bc"]  # in training.METHODS order
     assert len(curves["cov1.0"]["goalprox"]) == 2 and curves["cov0.25"]["bc"][1][0]["goal_completion"] == 0.6
     assert list(curves["cov1.0"]) == ["goalprox", "goalprox+no-online"]
+    named = experiments.load_curves(tmp_path / "navigation", methods=["goalprox", "bc"])
+    assert {s: list(m) for s, m in named.items()} == {"cov1.0": ["goalprox"], "cov0.25": ["bc"]}
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from goalprox_tutorial.plotting import plot_sweep
+
+    drawn = plot_sweep(curves, colors={"goalprox": "C0", "gaifo-s": "C1", "bc": "C4"})  # the variant: no colour given
+    legend = {h.get_label(): h.get_color() for h in drawn.legends[0].legend_handles}
+    assert legend["goalprox"] == "C0" and legend["goalprox+no-online"] not in ("C0", "C1", "C4")
     figure = tmp_path / "figure.png"
     done = cli("plot", "--results", str(tmp_path / "navigation"), "--out", str(figure), "--paper")
     assert done.returncode == 0, done.stderr

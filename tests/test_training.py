@@ -179,6 +179,8 @@ def test_results_layout_is_read_back_and_summarised(tmp_path):
     assert "| cov0.25 | goalprox | 0,1 |" in table and "last 100 training episodes" in table
     trains = [experiments.read_final(run)["train_goal_completion"] for run in runs]
     assert row["train_goal_completion_mean"] == pytest.approx(np.mean(trains))
+    assert experiments.summary_rows("navigation", root=tmp_path, methods=["goalprox"]) == [row]
+    assert "goalprox" not in experiments.summary_markdown("navigation", root=tmp_path, methods=["bc", "gail"])
 
 
 def test_a_second_stage_starts_from_the_first_stages_policy_and_refuses_another_network(tmp_path):
