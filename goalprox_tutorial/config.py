@@ -97,6 +97,9 @@ class DiscriminatorConfig:
     lr: float = 1e-4  # Adam's learning rate
     batch_size: int = 32  # agent transitions per step, with as many expert ones
     spectral_norm: bool = False  # on every layer (Figure 10)
+    # D reads its inputs standardised by the expert inputs' mean and std, clipped to [-10, 10], as
+    # the policy reads normalised states (the authors' D read the policy's normalised states)
+    standardize_inputs: bool = False
 
 
 @dataclass(frozen=True)

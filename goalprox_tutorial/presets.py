@@ -78,6 +78,10 @@ PRESETS: dict[str, dict[str, Any]] = {
     "ranking": {"proximity": {"loss": "ranking"}},  # Eq. 6 instead of regression to delta^(T - t)
     "action-input": {"proximity": {"action_input": True}},  # f(s, a): proximity of the state and the action
     "spectral-norm": {"discriminator": {"spectral_norm": True}},  # D's layers spectrally normalised (Figure 10)
+    # a Lipschitz bound is relative to the inputs' scale: spectral norm on standardised inputs, and
+    # the control without it (on FETCH's raw states, in metres, D with spectral norm cannot separate)
+    "spectral-norm-standardized": {"discriminator": {"spectral_norm": True, "standardize_inputs": True}},
+    "standardized-inputs": {"discriminator": {"standardize_inputs": True}},
     "authors-state": {"state_layout": "authors"},  # FETCH: fetch.AUTHORS_STATE_LAYOUT, its own demonstrations
     # Figure 9: the discount of the labels delta^(T - t) (0.95 is the default)
     **{f"delta{delta}": {"proximity": {"delta": delta}} for delta in (0.8, 0.9, 0.99)},

@@ -196,6 +196,35 @@ def test_spectral_norm_bounds_every_discriminator_layer(navigation_demos_25):
         assert torch.linalg.matrix_norm(matrix.detach(), ord=2) == pytest.approx(1.0, abs=0.05)
 
 
+@pytest.mark.parametrize("spectral_norm", [False, True])
+def test_standardized_inputs_reach_the_discriminator_at_the_experts_unit_scale(spectral_norm):
+    from helpers import DEMOS_ROOT
+
+    from goalprox_tutorial.demos import load_demos
+
+    demos = load_demos(DEMOS_ROOT / "fetch_push_noise1.0", task="fetch_push")
+    seen = []
+    for standardize in (False, True):
+        config = TrainConfig.for_task(
+            "fetch_push",
+            method="gaifo-s",
+            discriminator={"spectral_norm": spectral_norm, "standardize_inputs": standardize},
+        )
+        source = make_reward_source(config, demos, torch.Generator().manual_seed(0))
+        hook = source.network.register_forward_pre_hook(lambda _, args: seen.append(args[0].clone()))
+        source.logits(source.expert_inputs)
+        source.logits(source.expert_inputs + 1e3)  # far off the expert's states: clipped at 10 stds
+        hook.remove()
+    raw, raw_far, standardized, far = seen
+    torch.testing.assert_close(raw, expert_transitions(demos).next_states)  # off by default: raw states
+    varying = raw.std(0) > 1e-6  # two goal coordinates are constant: they stay 0
+    torch.testing.assert_close(standardized.mean(0), torch.zeros(raw.shape[1]), atol=1e-3, rtol=0)
+    torch.testing.assert_close(  # within 1%: the 1e-8 added to the variance shows on a 1-mm spread
+        standardized.std(0, correction=0)[varying], torch.ones(int(varying.sum())), atol=1e-2, rtol=0
+    )
+    assert far.max() == 10.0 and raw_far.max() > 1e3
+
+
 def test_discriminator_inputs_refuse_an_unknown_method():
     with pytest.raises(ValueError, match="unknown discriminator method"):
         discriminator_inputs("gan", torch.zeros(1, 2), torch.zeros(1, 2), None, 4)

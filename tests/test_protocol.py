@@ -312,6 +312,18 @@ def test_an_ablation_preset_changes_its_one_setting(preset, section, field, valu
         assert getattr(getattr(variant, section), field) == value
 
 
+def test_the_standardized_presets_change_d_and_nothing_else():
+    for task in ("navigation", "fetch_push"):
+        base = _flat(TrainConfig.for_task(task))
+        for preset, fields in [
+            ("spectral-norm-standardized", {"discriminator.spectral_norm", "discriminator.standardize_inputs"}),
+            ("standardized-inputs", {"discriminator.standardize_inputs"}),
+        ]:
+            variant = _flat(TrainConfig.for_task(task, preset=preset))
+            assert {k for k, v in base.items() if variant[k] != v} == {*fields, "variant"}
+            assert all(variant[field] is True for field in fields)
+
+
 def test_no_online_update_keeps_the_offline_function():
     result = train(tiny(proximity={"online_update": False}), progress=False)
     pretrained = train(tiny(total_steps=8 * 16, proximity={"online_update": False}), progress=False)

@@ -29,7 +29,10 @@ Settings, and why:
   reaching the goal (every demonstration's last state) is rewarded, as Eq. 5 rewards f(s').
   D is trained on the states it scores: expert s_1..s_T against the agent's s'.
 - Spectral normalisation (Miyato et al. 2018) of every layer with ``discriminator.spectral_norm=True`` (the
-  paper's Figure 10); off by default, as in its main results.
+  paper's Figure 10); off by default, as in its main results. It bounds how fast the logit can
+  change with the input, so its effect depends on the inputs' scale: on FETCH's raw states (metres)
+  D can then barely separate expert from agent; ``discriminator.standardize_inputs=True`` has D read
+  its inputs standardised by the expert inputs' mean and std (off by default: D reads raw states).
 - PPO, reward normalisation, budget and evaluation are goal proximity's (``TrainConfig``), so
   only the reward differs. So is the agent data: with ``cut_agent_at_goal`` (MAZE2D, whose
   episodes go on at the goal) D trains on agent transitions only up to the episode's first success.
@@ -124,10 +127,19 @@ class DiscriminatorReward(RewardSource):
         )
         if config.spectral_norm:
             spectral_normalize(self.network)
+        self.input_mean = self.input_std = None  # standardize_inputs: D reads (x - mean) / std
+        if config.standardize_inputs:
+            expert_inputs = self.expert_inputs.float()
+            self.input_mean, self.input_std = (
+                expert_inputs.mean(0),
+                torch.sqrt(expert_inputs.var(0, correction=0) + 1e-8),
+            )
         self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.lr, fused=True)
 
     def logits(self, inputs: torch.Tensor) -> torch.Tensor:
         """log D - log(1 - D) for discriminator inputs (B, *input): (B,)."""
+        if self.input_mean is not None:  # standardize_inputs
+            inputs = ((inputs.float() - self.input_mean) / self.input_std).clamp(-10.0, 10.0)
         return self.network(inputs)[0].float()
 
     def agent_inputs(self, rollout: Rollout) -> torch.Tensor:
