@@ -170,11 +170,11 @@ def load_curves(
     task_dir = Path(task_dir)
     curves: dict[str, dict[str, list[list[dict[str, float]]]]] = {}
     for setting_dir in sorted((d for d in task_dir.glob("*") if d.is_dir()), key=lambda d: _setting_order(d.name)):
-        found = sorted(
+        names = sorted(
             (d.name for d in setting_dir.glob("*") if d.is_dir() and (methods is None or d.name in methods)),
             key=lambda m: (METHODS.index(m) if m in METHODS else len(METHODS), m),
         )
-        runs = {m: finished_runs(task_dir.name, setting_dir.name, m, task_dir.parent) for m in found}
+        runs = {m: finished_runs(task_dir.name, setting_dir.name, m, task_dir.parent) for m in names}
         if any(runs.values()):
             curves[setting_dir.name] = {m: [read_metrics(r) for r in found] for m, found in runs.items() if found}
     return curves
