@@ -52,6 +52,7 @@ from goalprox_tutorial.baselines.common import expert_transitions, stack_pairs
 from goalprox_tutorial.config import DiscriminatorConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork, in_chunks, with_actions
+from goalprox_tutorial.ppo import RunningMeanStd
 from goalprox_tutorial.rollouts import RewardSource, Rollout
 
 USES_ACTIONS = {"gaifo-s": False, "gaifo": False, "gail": True}
@@ -127,19 +128,16 @@ class DiscriminatorReward(RewardSource):
         )
         if config.spectral_norm:
             spectral_normalize(self.network)
-        self.input_mean = self.input_std = None  # standardize_inputs: D reads (x - mean) / std
+        self.input_stats = None  # standardize_inputs: the expert inputs' mean and variance, fixed
         if config.standardize_inputs:
-            expert_inputs = self.expert_inputs.float()
-            self.input_mean, self.input_std = (
-                expert_inputs.mean(0),
-                torch.sqrt(expert_inputs.var(0, correction=0) + 1e-8),
-            )
+            self.input_stats = RunningMeanStd(input_shape, epsilon=0.0)
+            self.input_stats.update(self.expert_inputs)
         self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.lr, fused=True)
 
     def logits(self, inputs: torch.Tensor) -> torch.Tensor:
         """log D - log(1 - D) for discriminator inputs (B, *input): (B,)."""
-        if self.input_mean is not None:  # standardize_inputs
-            inputs = ((inputs.float() - self.input_mean) / self.input_std).clamp(-10.0, 10.0)
+        if self.input_stats is not None:
+            inputs = self.input_stats.normalize(inputs.float())  # clipped to [-10, 10]
         return self.network(inputs)[0].float()
 
     def agent_inputs(self, rollout: Rollout) -> torch.Tensor:
