@@ -156,6 +156,7 @@ class DDPGConfig:
     activation: str = "tanh"  # of the hidden layers: tanh or relu
     normalize_obs: bool = False  # states scaled by running mean and std (from the sampled batches), clipped to +-5
     action_penalty: float = 0.0  # the actor's loss adds this times the mean squared action
+    clip_targets: bool = False  # the critic's targets clipped to [0, 1], the range of Q of reached(s') (ddpg-her only)
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,8 @@ class HERConfig(DDPGConfig):
     # the actor's loss adds this times the mean squared action: baselines' 1.0 on its Q of -1 per
     # step (Q in [-1 / (1 - gamma), 0]) is 1 - gamma = 0.02 on this Q of reached(s'), in [0, 1]
     action_penalty: float = 0.02
+    # baselines clip their targets to Q's range, [-1 / (1 - gamma), 0]; this Q's is [0, 1]
+    clip_targets: bool = True
 
 
 SECTIONS: dict[str, type] = {
@@ -372,6 +375,11 @@ class TrainConfig:
         if self.proximity.action_input and self.proximity.agent_data != "acted":
             raise ValueError(
                 "proximity.action_input needs proximity.agent_data='acted' (the actions of the states acted in)"
+            )
+        if self.goalgail.clip_targets:  # its reward adds log D, so its Q is not in [0, 1]
+            raise ValueError(
+                "goalgail.clip_targets must be False: [0, 1] is the range of Q of reached(s') alone, "
+                "and goalgail's reward adds log D"
             )
         rollout = self.num_envs * self.num_steps
         if self.total_steps < rollout:

@@ -13,11 +13,12 @@ from helpers import REPO_ROOT
 from goalprox_tutorial.baselines.goalgail import (
     DeterministicActor,
     StateNormalizer,
+    critic_targets,
     reached,
     relabel,
     success_targets,
 )
-from goalprox_tutorial.config import HERConfig
+from goalprox_tutorial.config import GoalGAILConfig, HERConfig
 from goalprox_tutorial.tasks import hand, make_env
 
 
@@ -59,6 +60,18 @@ def test_success_ends_the_goals_episode():
     batch = {"states": states, "next_states": next_states, "terminated": torch.tensor([False, False, True])}
     rewards, continuing = success_targets("maze2d", batch)
     assert rewards.tolist() == [1.0, 0.0, 0.0] and continuing.tolist() == [0.0, 1.0, 0.0]
+
+
+def test_targets_are_clipped_to_the_range_of_q_only_when_asked():
+    rewards, continuing = torch.tensor([1.0, 0.0, 0.0, 0.0]), torch.tensor([0.0, 1.0, 1.0, 0.0])
+    next_q = torch.tensor([3.0, 3.0, -2.0, 3.0])  # overestimates beyond Q's range [0, 1]
+    clipped = critic_targets(rewards, continuing, next_q, 0.98, clip=True)
+    assert clipped.tolist() == [1.0, 1.0, 0.0, 0.0]
+    raw = critic_targets(rewards, continuing, next_q, 0.98, clip=False)
+    np.testing.assert_allclose(raw.numpy(), [1.0, 2.94, -1.96, 0.0], rtol=1e-6)
+    assert (
+        HERConfig().clip_targets and not GoalGAILConfig().clip_targets
+    )  # baselines' HER clips; GoalGAIL's code did not
 
 
 def test_the_normalizer_scales_by_the_running_statistics_and_clips():
@@ -131,3 +144,11 @@ def test_hindsight_goals_need_the_papers_fetch_state():
     config = training.TrainConfig.for_task("fetch_push", method="ddpg-her", state_layout="authors")
     with pytest.raises(ValueError, match="reads FETCH's paper state layout, not 'authors'"):
         training.train(config, progress=False)
+
+
+def test_goalgail_refuses_target_clipping():
+    from goalprox_tutorial import training
+
+    config = training.TrainConfig.for_task("maze2d", method="goalgail", goalgail={"clip_targets": True})
+    with pytest.raises(ValueError, match="goalgail.clip_targets must be False"):
+        config.validate()

@@ -35,7 +35,7 @@ bugs fixed:
 
 The same learner without demonstrations or discriminator is ``train_ddpg_her`` (``--method
 ddpg-her``, settings ``config.her``: OpenAI baselines' HER, with a state normaliser, three ReLU
-layers and an action penalty): DDPG + HER on the task's success alone, the reward reached(s') and
+layers, an action penalty and the critic's targets clipped to Q's range): DDPG + HER on the task's success alone, the reward reached(s') and
 no bootstrapping once the (possibly relabelled) goal is reached. It trains experts (the authors'
 HAND ROTATE expert was DDPG + HER); on HAND the hindsight goal is the block's orientation.
 """
@@ -100,6 +100,16 @@ def success_targets(task: str, batch: dict[str, torch.Tensor]) -> tuple[torch.Te
     not where the episode terminated, nor where the goal is reached (that ends the goal's episode)."""
     success = reached(task, batch["next_states"])
     return success, ((~batch["terminated"]) & (success == 0)).float()
+
+
+def critic_targets(
+    rewards: torch.Tensor, continuing: torch.Tensor, next_q: torch.Tensor, gamma: float, clip: bool
+) -> torch.Tensor:
+    """The critic's targets r + gamma * continuing * Q'(s', mu'(s')) (B,), clipped to [0, 1] if ``clip``:
+    the range of Q of reached(s'), which ends the goal's episode (OpenAI baselines' HER clips its
+    targets to its Q's range in the same way, so that an overestimate cannot feed on itself)."""
+    targets = rewards + gamma * continuing * next_q
+    return targets.clamp(0.0, 1.0) if clip else targets
 
 
 # --- replay of whole episodes ------------------------------------------------------------------
@@ -359,7 +369,7 @@ def _train_ddpg_her(
         rewards, continuing = rewards_and_continuing(batch)
         with torch.no_grad():
             next_q = target_critic(batch["next_states"], target_actor(batch["next_states"]))
-            targets = rewards + g.gamma * continuing * next_q
+            targets = critic_targets(rewards, continuing, next_q, g.gamma, g.clip_targets)
         q = critic(batch["states"], batch["actions"])
         critic_loss = F.mse_loss(q, targets)
         critic_optimizer.zero_grad(set_to_none=True)
