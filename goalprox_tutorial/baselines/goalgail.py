@@ -35,9 +35,10 @@ bugs fixed:
 
 The same learner without demonstrations or discriminator is ``train_ddpg_her`` (``--method
 ddpg-her``, settings ``config.her``: OpenAI baselines' HER, with a state normaliser, three ReLU
-layers, an action penalty and the critic's targets clipped to Q's range): DDPG + HER on the task's success alone, the reward reached(s') and
-no bootstrapping once the (possibly relabelled) goal is reached. It trains experts (the authors'
-HAND ROTATE expert was DDPG + HER); on HAND the hindsight goal is the block's orientation.
+layers, an action penalty and the critic's targets clipped to Q's range): DDPG + HER on the task's
+success alone, the reward reached(s') and no bootstrapping once the (possibly relabelled) goal is
+reached. It trains experts (the authors' HAND ROTATE expert was DDPG + HER); on HAND the hindsight
+goal is the block's orientation.
 """
 
 from __future__ import annotations

@@ -23,16 +23,21 @@ def window_mean(rows: list[dict[str, str]], key: str, low: float, high: float) -
     return float(np.mean(values))
 
 
-print("| method | seed | final | D loss, first / last 0.5M | mean D(agent), first / last 0.5M | D accuracy expert / agent, last 0.5M |")
+print(
+    "| method | seed | final | D loss, first / last 0.5M | mean D(agent), first / last 0.5M "
+    "| D accuracy expert / agent, last 0.5M |"
+)
 print("|---|---|---|---|---|---|")
 for method in ("gaifo-s", "gaifo-s+spectral-norm"):
     for run in sorted((RESULTS / method).glob("seed*")):
         rows = list(csv.DictReader((run / "metrics.csv").open()))
         end = int(rows[-1]["env_steps"])
         first, last = (0, 500_000), (end - 500_000, end)
+        loss, agent = "discriminator/loss", "discriminator/agent_prob"
+        expert_accuracy, agent_accuracy = "discriminator/expert_accuracy", "discriminator/agent_accuracy"
         print(
             f"| {method} | {run.name[4:]} | {float(rows[-1]['goal_completion']):.3f} "
-            f"| {window_mean(rows, 'discriminator/loss', *first):.3f} / {window_mean(rows, 'discriminator/loss', *last):.3f} "
-            f"| {window_mean(rows, 'discriminator/agent_prob', *first):.3f} / {window_mean(rows, 'discriminator/agent_prob', *last):.3f} "
-            f"| {window_mean(rows, 'discriminator/expert_accuracy', *last):.3f} / {window_mean(rows, 'discriminator/agent_accuracy', *last):.3f} |"
+            f"| {window_mean(rows, loss, *first):.3f} / {window_mean(rows, loss, *last):.3f} "
+            f"| {window_mean(rows, agent, *first):.3f} / {window_mean(rows, agent, *last):.3f} "
+            f"| {window_mean(rows, expert_accuracy, *last):.3f} / {window_mean(rows, agent_accuracy, *last):.3f} |"
         )
