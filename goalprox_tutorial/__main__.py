@@ -35,9 +35,9 @@ from typing import Any
 from goalprox_tutorial.artifacts import atomic_write, provenance
 from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.config import CHOICES, SECTIONS, field_help
-from goalprox_tutorial.demos import ANT_EXPERT, GAIT_FILE, HAND_EXPERT, collect_demos, save_demos
+from goalprox_tutorial.demos import TRAINED_EXPERTS, collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
-from goalprox_tutorial.experts import HAND_CHECK_SEED, evaluate_hand_gaits, search_hand_gait
+from goalprox_tutorial.experts import GAIT_FILE, HAND_CHECK_SEED, evaluate_hand_gaits, search_hand_gait
 from goalprox_tutorial.tasks import TASKS, fetch, hand
 from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train, trained_expert
 
@@ -67,8 +67,8 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
     start = time.perf_counter()
     num_demos = TASKS[args.task].num_demos if args.num_demos is None else args.num_demos
     expert = None  # the task's own
-    if args.task == "ant_reach":  # a trained policy, the same for every batch
-        trained = trained_expert(ANT_EXPERT)
+    if args.task in TRAINED_EXPERTS:  # a trained policy, the same for every batch
+        trained = trained_expert(TRAINED_EXPERTS[args.task])
         expert = lambda env, seed: trained  # noqa: E731
     demos = collect_demos(
         args.task,
@@ -311,14 +311,14 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument("--out", required=True, help="directory to write demos.npz and metadata.json")
     demos.set_defaults(run=_demos)
 
-    gait = commands.add_parser("hand-gait", help="search the HAND ROTATE expert: an open-loop finger gait")
+    gait = commands.add_parser("hand-gait", help="search an open-loop finger gait for HAND ROTATE (an expert attempt)")
     gait.add_argument("--generations", type=int, default=40)
     gait.add_argument("--population", type=int, default=64, help="gaits per generation")
     gait.add_argument("--elites", type=int, default=8, help="best gaits the next generation is drawn around")
     gait.add_argument("--episodes", type=int, default=8, help="episodes per gait and generation (noise 0)")
     gait.add_argument("--check-episodes", type=int, default=1000, help="fresh episodes per noise level for the check")
     gait.add_argument("--seed", type=int, default=0)
-    gait.add_argument("--out", default=str(HAND_EXPERT), help="directory for gait.json (default: %(default)s)")
+    gait.add_argument("--out", required=True, help="directory to write gait.json")
     gait.set_defaults(run=_hand_gait)
 
     training = commands.add_parser("train", help="train one method (Algorithm 1 for goalprox and the discriminators)")

@@ -39,7 +39,6 @@ from goalprox_tutorial.artifacts import atomic_write, versions
 from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.config import PACKAGE_ROOT
 from goalprox_tutorial.experts import (
-    HandGait,
     bfs_expert_actions,
     fetch_pick_expert_actions,
     fetch_push_expert_actions,
@@ -50,8 +49,8 @@ from goalprox_tutorial.tasks import fetch, get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
 ANT_EXPERT = PACKAGE_ROOT / "data" / "experts" / "ant_reach"  # a finished task-reward run (README: the experts)
-HAND_EXPERT = PACKAGE_ROOT / "data" / "experts" / "hand_rotate"  # GAIT_FILE of `python -m goalprox_tutorial hand-gait`
-GAIT_FILE = "gait.json"
+HAND_EXPERT = PACKAGE_ROOT / "data" / "experts" / "hand_rotate"  # a finished ddpg-her run (README: the experts)
+TRAINED_EXPERTS = {"ant_reach": ANT_EXPERT, "hand_rotate": HAND_EXPERT}  # the tasks whose expert is a trained policy
 ARRAYS_FILE = "demos.npz"
 METADATA_FILE = "metadata.json"
 _REQUIRED_METADATA = ("task", "params", "state_shape", "num_demos", "sha256")
@@ -141,20 +140,12 @@ def expert_policy(task: str, env: Any, seed: int) -> Expert:
         if env.state_layout == "authors":  # the scripts read the paper's relative vectors
             return (lambda obs: scripted(fetch.paper_view(obs))), {"expert": name}
         return scripted, {"expert": name}
-    if task == "ant_reach":
+    if task in TRAINED_EXPERTS:
         raise ValueError(
-            "ANT REACH's expert is a trained policy: collect_demos(..., expert=lambda env, seed: trained) "
-            "with trained = training.trained_expert(ANT_EXPERT), as python -m goalprox_tutorial demos "
-            "--task ant_reach does"
+            f"{task}'s expert is a trained policy: collect_demos(..., expert=lambda env, seed: trained) with "
+            f"trained = training.trained_expert(demos.TRAINED_EXPERTS[{task!r}]), as python -m goalprox_tutorial "
+            f"demos --task {task} does"
         )
-    if task == "hand_rotate":
-        path = HAND_EXPERT / GAIT_FILE
-        if not path.is_file():
-            raise FileNotFoundError(
-                f"no HAND ROTATE gait at {path}; search one with python -m goalprox_tutorial hand-gait"
-            )
-        record = json.loads(path.read_text())
-        return HandGait(np.array(record["params"])), {"expert": record["expert"], "expert_commit": record.get("commit")}
     raise ValueError(f"no expert for task {task!r}")
 
 
@@ -207,8 +198,8 @@ def collect_demos(
     kept, in seed order, until there are ``num_demos`` (NAVIGATION's BFS expert is optimal, so
     there a failure is an error). Every trajectory ends at its goal. ``expert(env, seed)``, called
     on each freshly reset batch as the task's own ``expert_policy(task, env, seed)`` is, replaces
-    it; ANT REACH's is a trained policy, ``lambda env, seed: trained`` for ``trained =
-    training.trained_expert(ANT_EXPERT)``. ``state_layout`` (FETCH: "paper" or "authors",
+    it; ANT REACH's and HAND ROTATE's are trained policies, ``lambda env, seed: trained`` for
+    ``trained = training.trained_expert(TRAINED_EXPERTS[task])``. ``state_layout`` (FETCH: "paper" or "authors",
     ``fetch.STATE_LAYOUTS``; None = the task's default) is the environments'.
     """
     spec = get_task(task)

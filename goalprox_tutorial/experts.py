@@ -213,6 +213,7 @@ def fetch_pick_expert_actions(states: np.ndarray) -> np.ndarray:
 GAIT_PARAMS = 3 * hand.NUM_ACTUATORS + 1  # offset, amplitude, phase per actuator; the period
 GAIT_PERIODS = (4.0, 24.0)  # environment steps per cycle
 HAND_CHECK_SEED = 10**12  # the fresh episodes a found gait is checked on (the search plays seeds < 10**11)
+GAIT_FILE = "gait.json"  # what `python -m goalprox_tutorial hand-gait` writes: the gait, its search and checks
 
 
 def hand_gait_actions(params: np.ndarray, t: int) -> np.ndarray:

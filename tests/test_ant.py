@@ -220,7 +220,9 @@ def test_unhealthy_ants_end_the_training_episodes_that_ask_for_it():
 
 def test_the_expert_is_a_trained_run_and_its_absence_a_clear_error(tmp_path):
     with pytest.raises(
-        ValueError, match=r"expert=lambda env, seed: trained\) with trained = training.trained_expert\(ANT_EXPERT\)"
+        ValueError,
+        match=r"expert=lambda env, seed: trained\) with trained = "
+        r"training.trained_expert\(demos.TRAINED_EXPERTS\['ant_reach'\]\)",
     ):
         demos.collect_demos("ant_reach", 2, seed=0)  # no expert of its own: a trained one is passed
     with pytest.raises(FileNotFoundError, match="train --task ant_reach --method task-reward"):

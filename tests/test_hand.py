@@ -1,6 +1,7 @@
 """HAND ROTATE: gymnasium-robotics' block model stepped as it steps it, the 68-d state, starts and
-goals of the authors' noise knob, success within 0.1 rad ending the episode, the gait expert
-(batch == singles, seeding and bad actions: test_task_contract.py)."""
+goals of the authors' noise knob, success within 0.1 rad ending the episode, the gait search, the
+committed DDPG + HER expert and its demonstrations (batch == singles, seeding and bad actions:
+test_task_contract.py)."""
 
 from __future__ import annotations
 
@@ -10,11 +11,14 @@ import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
 import pytest
+from gymnasium.vector import AutoresetMode
+from helpers import DEMOS_ROOT
 
 from goalprox_tutorial import demos, experts, make_env, rendering
 from goalprox_tutorial.__main__ import main
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.tasks import get_task, hand
+from goalprox_tutorial.training import trained_expert
 
 
 def test_quaternion_helpers():
@@ -136,7 +140,38 @@ def test_the_gait_search_is_seeded_and_the_cli_records_it(tmp_path):
     assert record["command"].startswith("python -m goalprox_tutorial hand-gait") and "commit" in record
 
 
-def test_demonstrations_need_the_committed_gait(tmp_path, monkeypatch):
-    monkeypatch.setattr(demos, "HAND_EXPERT", tmp_path)
-    with pytest.raises(FileNotFoundError, match="search one with python -m goalprox_tutorial hand-gait"):
-        demos.collect_demos("hand_rotate", 2, seed=0)
+def test_demonstrations_need_the_committed_trained_expert(tmp_path, monkeypatch):
+    with pytest.raises(ValueError, match=r"hand_rotate's expert is a trained policy"):
+        demos.collect_demos("hand_rotate", 2, seed=0)  # no expert of its own: a trained one is passed
+    monkeypatch.setitem(demos.TRAINED_EXPERTS, "hand_rotate", tmp_path / "missing")
+    with pytest.raises(SystemExit, match="--task hand_rotate --method ddpg-her --noise 0"):
+        main(["demos", "--task", "hand_rotate", "--num-demos", "2", "--out", str(tmp_path / "demos")])
+
+
+# --- the committed expert and its demonstrations ----------------------------------------------
+FRESH_SEED = 2_000_000  # neither demonstration seeds (0, 1, ...) nor evaluation seeds (1,000,000, ...)
+
+
+def test_the_committed_expert_turns_at_least_90_percent_of_fresh_blocks():
+    act, description = trained_expert(demos.HAND_EXPERT)
+    assert description["expert"] == "ddpg_her_on_the_task_success"
+    env = hand.HandRotateVecEnv(200, noise=0.0, seed=FRESH_SEED, autoreset_mode=AutoresetMode.DISABLED)
+    obs, success = env.observe(), np.zeros(200, dtype=bool)
+    for _ in range(hand.DEFAULT_MAX_STEPS):
+        obs, _, terminated, _, info = env.step(act(obs))
+        success |= info["success"]
+        if terminated.all():
+            break
+    assert success.mean() >= 0.9
+
+
+def test_the_committed_demonstrations_end_at_their_goals():
+    committed = demos.load_demos(DEMOS_ROOT / "hand_rotate_noise0.0", task="hand_rotate")
+    assert len(committed) == 10_000 and committed.state_shape == hand.STATE_SHAPE
+    assert committed.metadata["params"]["noise"] == 0.0
+    assert committed.metadata["expert"] == "ddpg_her_on_the_task_success"
+    for states, actions in zip(committed.observations[:500], committed.actions[:500]):
+        assert actions.shape == (len(states) - 1, hand.NUM_ACTUATORS)
+        block, goal = states[:, 57:61], states[:, 64:68]  # block_qw..qz, goal_qw..qz (hand.STATE_LAYOUT)
+        reached = hand.rotation_error(block, goal) < hand.ROTATION_THRESHOLD
+        assert reached[-1] and not reached[:-1].any()
