@@ -79,6 +79,9 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
         noise=args.noise,
         expert=expert,
         state_layout=args.state_layout,
+        report=lambda played, kept: print(
+            f"played {played} episodes, kept {kept} of {num_demos} ({time.perf_counter() - start:.0f} s)", flush=True
+        ),
     )
     directory = save_demos(demos, args.out)
     print(

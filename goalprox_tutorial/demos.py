@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 from goalprox_tutorial.artifacts import atomic_write, versions
 from goalprox_tutorial.checks import check_int
@@ -152,8 +153,11 @@ def expert_policy(task: str, env: Any, seed: int) -> Expert:
 def _first_episodes(
     env: Any, act: Callable[[np.ndarray], np.ndarray], obs: np.ndarray
 ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
-    """Play the current episode of every copy of ``env`` to its end with ``act``: the states
-    (T_i + 1, *state) and actions (T_i, ...) of each, and whether it reached the goal (N,)."""
+    """Play the current episode of every copy of ``env`` (without autoreset) to its end with
+    ``act``: the states (T_i + 1, *state) and actions (T_i, ...) of each, and whether it reached
+    the goal (N,). A copy whose episode is over goes on being stepped, unrecorded, until the last
+    one ends: no copy ever starts a second episode (on HAND ROTATE each start settles the block
+    for 10 steps)."""
     n = len(obs)
     observations, actions = [obs], []
     finished = np.zeros(n, dtype=bool)
@@ -163,8 +167,7 @@ def _first_episodes(
         action = act(obs)
         obs, _, terminated, truncated, info = env.step(action)
         done = terminated | truncated
-        expand = done.reshape((-1,) + (1,) * (obs.ndim - 1))
-        observations.append(np.where(expand, info["final_obs"], obs) if done.any() else obs)
+        observations.append(obs)
         actions.append(action)
         ending = done & ~finished
         lengths[ending] = len(actions)
@@ -188,6 +191,7 @@ def collect_demos(
     noise: float | None = None,
     expert: Callable[[Any, int], Expert] | None = None,
     state_layout: str | None = None,
+    report: Callable[[int, int], None] | None = None,
 ) -> Demonstrations:
     """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``
     (NAVIGATION, MAZE2D) or ``noise`` (FETCH, ANT REACH; default the task's ``demo_setting``,
@@ -199,8 +203,10 @@ def collect_demos(
     there a failure is an error). Every trajectory ends at its goal. ``expert(env, seed)``, called
     on each freshly reset batch as the task's own ``expert_policy(task, env, seed)`` is, replaces
     it; ANT REACH's and HAND ROTATE's are trained policies, ``lambda env, seed: trained`` for
-    ``trained = training.trained_expert(TRAINED_EXPERTS[task])``. ``state_layout`` (FETCH: "paper" or "authors",
-    ``fetch.STATE_LAYOUTS``; None = the task's default) is the environments'.
+    ``trained = training.trained_expert(TRAINED_EXPERTS[task])``. ``state_layout`` (FETCH: "paper" or
+    "authors", ``fetch.STATE_LAYOUTS``; None = the task's default) is the environments'.
+    ``report(played, kept)``, if given, is called after each batch with the episodes played and
+    kept so far.
     """
     spec = get_task(task)
     check_int("num_demos", num_demos, 1)
@@ -212,7 +218,15 @@ def collect_demos(
     )
     layout = {} if state_layout is None else {"state_layout": state_layout}
     spec.layout_for(layout)  # a clear error for a layout the task does not have
-    env = make_env(task, num_envs=num_demos, max_steps=max_steps, **knob, **spec.demo_params, **layout)
+    env = make_env(
+        task,
+        num_envs=num_demos,
+        max_steps=max_steps,
+        autoreset_mode=AutoresetMode.DISABLED,
+        **knob,
+        **spec.demo_params,
+        **layout,
+    )
     kept_obs: list[np.ndarray] = []
     kept_actions: list[np.ndarray] = []
     played = 0
@@ -225,6 +239,8 @@ def collect_demos(
         kept_obs += [o for o, ok in zip(observations, succeeded) if ok]
         kept_actions += [a for a, ok in zip(actions, succeeded) if ok]
         played += num_demos
+        if report is not None:
+            report(played, min(len(kept_obs), num_demos))
         if played >= 10 * num_demos and len(kept_obs) < num_demos:
             raise RuntimeError(f"the expert reached the goal in only {len(kept_obs)} of {played} episodes")
     metadata = {

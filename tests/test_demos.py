@@ -12,6 +12,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from gymnasium.vector import AutoresetMode
 from helpers import (
     AGENT,
     COMMITTED_COVERAGES,
@@ -34,6 +35,7 @@ from goalprox_tutorial.demos import (
     DemoFileError,
     Demonstrations,
     arrays_sha256,
+    expert_policy,
     metadata_sha256,
     save_demos,
 )
@@ -177,6 +179,19 @@ def test_a_given_expert_is_built_from_each_freshly_reset_batch():
     assert calls == [3] and fixed.metadata["expert"] == "lowest_index_ties"
     np.testing.assert_array_equal(fixed.lengths, own.lengths)  # the same episodes, shortest paths both
     assert any(not np.array_equal(x, y) for x, y in zip(fixed.actions, own.actions))  # ties broken otherwise
+
+
+def test_collection_never_starts_a_second_episode_and_reports_each_batch():
+    modes, reports = [], []
+
+    def own_expert(env, seed):
+        modes.append(env.metadata["autoreset_mode"])
+        return expert_policy("maze2d", env, seed)
+
+    collect_demos("maze2d", num_demos=3, seed=0, max_steps=120, expert=own_expert, report=lambda *r: reports.append(r))
+    assert modes and set(modes) == {AutoresetMode.DISABLED}
+    assert [played for played, _ in reports] == [3 * (i + 1) for i in range(len(reports))]
+    assert reports[-1][1] == 3 and all(kept < 3 for _, kept in reports[:-1])
 
 
 def test_collect_demos_with_a_too_short_time_limit_fails():

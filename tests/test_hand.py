@@ -1,6 +1,6 @@
 """HAND ROTATE: gymnasium-robotics' block model stepped as it steps it, the 68-d state, starts and
 goals of the authors' noise knob, success within 0.1 rad ending the episode, the gait search, the
-committed DDPG + HER expert (batch == singles, seeding and bad actions:
+committed DDPG + HER expert and its demonstrations (batch == singles, seeding and bad actions:
 test_task_contract.py)."""
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import gymnasium_robotics
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
+from helpers import DEMOS_ROOT
 
 from goalprox_tutorial import demos, experts, make_env, rendering
 from goalprox_tutorial.__main__ import main
@@ -162,3 +163,15 @@ def test_the_committed_expert_turns_at_least_90_percent_of_fresh_blocks():
         if terminated.all():
             break
     assert success.mean() >= 0.9
+
+
+def test_the_committed_demonstrations_end_at_their_goals():
+    committed = demos.load_demos(DEMOS_ROOT / "hand_rotate_noise0.0", task="hand_rotate")
+    assert len(committed) == 10_000 and committed.state_shape == hand.STATE_SHAPE
+    assert committed.metadata["params"]["noise"] == 0.0
+    assert committed.metadata["expert"] == "ddpg_her_on_the_task_success"
+    for states, actions in zip(committed.observations[:500], committed.actions[:500]):
+        assert actions.shape == (len(states) - 1, hand.NUM_ACTUATORS)
+        block, goal = states[:, 57:61], states[:, 64:68]  # block_qw..qz, goal_qw..qz (hand.STATE_LAYOUT)
+        reached = hand.rotation_error(block, goal) < hand.ROTATION_THRESHOLD
+        assert reached[-1] and not reached[:-1].any()
