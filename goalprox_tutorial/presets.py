@@ -45,10 +45,13 @@ _ANT: dict[str, Any] = {
     "num_steps": 500,
     "proximity": {**_CONTINUOUS["proximity"], "lr": 1e-4, "online_samples": 128, "agent_buffer_size": 16_000},
 }
-# HAND ROTATE: proximity lr 1e-4 (Table 3), the rest as MAZE2D's; noise 0.35 (Figure 5).
+# HAND ROTATE: proximity lr 1e-4 (Table 3), the rest as MAZE2D's; noise 0.35 (Figure 5). It is
+# physics-bound as FETCH is, so it evaluates every 20 updates too: measured beside other runs, one
+# evaluation (200 + 200 episodes of an untrained policy) took 42 s, ten updates with it 115 s.
 _HAND: dict[str, Any] = {
     **_CONTINUOUS,
     "noise": 0.35,
+    "eval_interval": 20,
     "proximity": {**_CONTINUOUS["proximity"], "lr": 1e-4},
 }
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
