@@ -165,7 +165,7 @@ def _first_episodes(
     lengths = np.zeros(n, dtype=np.int64)
     while not finished.all():
         action = act(obs)
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, _, terminated, truncated, _ = env.step(action)
         done = terminated | truncated
         observations.append(obs)
         actions.append(action)
