@@ -329,6 +329,15 @@ def save_demos(demos: Demonstrations, directory: str | os.PathLike) -> Path:
     return directory
 
 
+def _regenerate_hint(directory: Path) -> str:
+    """How to write the arrays of the set whose ``metadata.json`` alone is in ``directory``."""
+    try:
+        command = json.loads((directory / METADATA_FILE).read_text())["command"]
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
+        return "its metadata.json does not say how it was made"
+    return f"its arrays are not committed; regenerate them with: {command} --out {directory}"
+
+
 def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstrations:
     """Load the demonstration set in directory ``path`` (as written by ``save_demos``).
 
@@ -339,6 +348,8 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
     """
     directory = Path(path)
     hint = "make one with: python -m goalprox_tutorial demos --task ... --out DIR"
+    if (directory / METADATA_FILE).is_file() and not (directory / ARRAYS_FILE).is_file():
+        hint = _regenerate_hint(directory)  # a set whose arrays are not committed (too big): its command makes them
     for name in (METADATA_FILE, ARRAYS_FILE):
         if not (directory / name).is_file():
             raise FileNotFoundError(f"no demonstration set at {directory}: expected {directory / name} ({hint})")

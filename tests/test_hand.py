@@ -6,6 +6,7 @@ test_task_contract.py)."""
 from __future__ import annotations
 
 import json
+import re
 
 import gymnasium as gym
 import gymnasium_robotics
@@ -165,8 +166,20 @@ def test_the_committed_expert_turns_at_least_90_percent_of_fresh_blocks():
     assert success.mean() >= 0.9
 
 
-def test_the_committed_demonstrations_end_at_their_goals():
-    committed = demos.load_demos(DEMOS_ROOT / "hand_rotate_noise0.0", task="hand_rotate")
+HAND_DEMOS = DEMOS_ROOT / "hand_rotate_noise0.0"  # metadata.json committed, demos.npz regenerated (40 MiB)
+
+
+def test_the_demonstrations_metadata_is_committed_and_names_the_regenerating_command(tmp_path):
+    metadata = json.loads((HAND_DEMOS / demos.METADATA_FILE).read_text())
+    assert (metadata["task"], metadata["num_demos"], metadata["params"]["noise"]) == ("hand_rotate", 10_000, 0.0)
+    (tmp_path / demos.METADATA_FILE).write_text(json.dumps(metadata))
+    with pytest.raises(FileNotFoundError, match=re.escape(f"{metadata['command']} --out {tmp_path}")):
+        demos.load_demos(tmp_path, task="hand_rotate")
+
+
+@pytest.mark.skipif(not (HAND_DEMOS / demos.ARRAYS_FILE).is_file(), reason="HAND's demonstrations not regenerated here")
+def test_the_regenerated_demonstrations_end_at_their_goals():
+    committed = demos.load_demos(HAND_DEMOS, task="hand_rotate")
     assert len(committed) == 10_000 and committed.state_shape == hand.STATE_SHAPE
     assert committed.metadata["params"]["noise"] == 0.0
     assert committed.metadata["expert"] == "ddpg_her_on_the_task_success"

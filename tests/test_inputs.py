@@ -43,7 +43,8 @@ from goalprox_tutorial.tasks.counter_random import episode_random_bits, splitmix
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMOS = ROOT / "data" / "demos"
-COMMITTED = sorted(p.name for p in DEMOS.iterdir() if (p / METADATA_FILE).is_file())
+# the sets with their arrays here (HAND ROTATE's, 40 MiB, are regenerated, not committed)
+COMMITTED = sorted(p.name for p in DEMOS.iterdir() if (p / METADATA_FILE).is_file() and (p / ARRAYS_FILE).is_file())
 NAN, INF = float("nan"), float("inf")
 
 
