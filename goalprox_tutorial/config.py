@@ -87,6 +87,9 @@ class ProximityConfig:
     uncertainty_coef: float = 0.01  # lambda of Eq. 5; 0.001 for FETCH
     clip: bool = True  # clip the ensemble mean to [0, 1] in the reward (Eq. 5, authors' code)
     uncertainty_unbiased: bool = False  # U as the unbiased std over members (authors' code: torch.std)
+    # a constant subtracted from every step's reward after Eq. 5: the authors' "Ours" on HAND ROTATE
+    # (--pf-reward-type nofinal_pen --pf-constant-penalty -0.005); 0 elsewhere
+    step_penalty: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -441,6 +444,7 @@ REAL_RANGES: dict[str, tuple[float, float | None, str]] = {
     "proximity.lr": (0, None, "()"),
     "proximity.delta": (0, 1, "(]"),
     "proximity.uncertainty_coef": (0, None, "[)"),
+    "proximity.step_penalty": (0, None, "[)"),
     "discriminator.lr": (0, None, "()"),
     "bc.lr": (0, None, "()"),
     "bc.validation_fraction": (0, 1, "()"),

@@ -241,7 +241,7 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     lacks are left out; a setting the file does not record takes TrainConfig's default, which need
     not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M), except
     ``policy.obs_stats_update``: a file without it reads as "after_update" (the order of commits
-    74f049e..3dfc5af)."""
+    74f049e..3dfc5af), and ``proximity.step_penalty``: without it, 0 (as every run before it had)."""
     values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
     values.update({name: {} for name in SECTIONS})
     run_fields = {f.name for f in dataclasses.fields(TrainConfig)} - set(SECTIONS)
@@ -254,4 +254,6 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     # a file from before policy.obs_stats_update (commit 3dfc5af) ran the statistics' update after PPO's
     # (from commit 74f049e; earlier files cannot be told apart)
     values["policy"].setdefault("obs_stats_update", "after_update")
+    # a file from before proximity.step_penalty (HAND ROTATE's default since then) had none
+    values["proximity"].setdefault("step_penalty", 0.0)
     return TrainConfig.from_dict(values)

@@ -48,11 +48,17 @@ _ANT: dict[str, Any] = {
 # HAND ROTATE: proximity lr 1e-4 (Table 3), the rest as MAZE2D's; noise 0.35 (Figure 5). It is
 # physics-bound as FETCH is, so it evaluates every 20 updates too: measured beside other runs, one
 # evaluation (200 + 200 episodes of an untrained policy) took 42 s, ten updates with it 115 s.
+# Goal proximity's reward loses 0.005 per step, as the authors' command for "Ours" on this task
+# (README of their code: --pf-reward-type nofinal_pen --pf-constant-penalty -0.005), the "negatively
+# biased reward" the paper's appendix credits for how its agent solves HAND. Not in Tables 2-3; the
+# command's --pf-reward-scale 1000 is left out (the reward is normalised by its return's std, which
+# cancels a scale), as are its entropy and lambda of 1e-4 (Tables 2-3: 0.001 and 0.01). The preset
+# "no-step-penalty" runs without it.
 _HAND: dict[str, Any] = {
     **_CONTINUOUS,
     "noise": 0.35,
     "eval_interval": 20,
-    "proximity": {**_CONTINUOUS["proximity"], "lr": 1e-4},
+    "proximity": {**_CONTINUOUS["proximity"], "lr": 1e-4, "step_penalty": 0.005},
 }
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "maze2d": {**_CONTINUOUS, "coverage": 0.5},
@@ -72,7 +78,11 @@ FAST: dict[str, Any] = {"total_steps": 300_000, "eval_interval": 6, "eval_episod
 # NAVIGATION's protocol (its 100-step episodes); other tasks refuse it. The other presets are the
 # paper's ablations of goal proximity (Figures 8-10), one setting each, for every task.
 # "authors-state" is FETCH's state as the authors' code had it (absolute positions, no arm joints)
-PRESET_TASKS = {"authors": ("navigation",), "authors-state": ("fetch_push", "fetch_pick")}  # others: every task
+PRESET_TASKS = {  # others: every task
+    "authors": ("navigation",),
+    "authors-state": ("fetch_push", "fetch_pick"),
+    "no-step-penalty": ("hand_rotate",),
+}
 PRESETS: dict[str, dict[str, Any]] = {
     "no-online": {"proximity": {"online_update": False}},  # offline proximity only: Eq. 1, never Eq. 2
     "no-uncertainty": {"proximity": {"uncertainty_coef": 0.0}},  # lambda = 0 in Eq. 5
@@ -86,6 +96,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "spectral-norm-standardized": {"discriminator": {"spectral_norm": True, "standardize_inputs": True}},
     "standardized-inputs": {"discriminator": {"standardize_inputs": True}},
     "authors-state": {"state_layout": "authors"},  # FETCH: fetch.AUTHORS_STATE_LAYOUT, its own demonstrations
+    "no-step-penalty": {"proximity": {"step_penalty": 0.0}},  # HAND: Eq. 5 alone, without the authors' 0.005 per step
     # Figure 9: the discount of the labels delta^(T - t) (0.95 is the default)
     **{f"delta{delta}": {"proximity": {"delta": delta}} for delta in (0.8, 0.9, 0.99)},
     "authors": {

@@ -298,7 +298,8 @@ class GoalProximityReward(RewardSource):
         self.optimizer.step()
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
-        """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}."""
+        """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}, minus the config's
+        ``step_penalty``: (T, N) rewards and their logs."""
         if self.config.action_input:
             now, following = (self._score(x) for x in self._inputs(rollout))  # each (M, T, N)
         else:  # each state scored once
@@ -308,6 +309,7 @@ class GoalProximityReward(RewardSource):
         rewards = proximity_rewards(
             stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef, self.config.clip
         )
+        rewards = rewards - self.config.step_penalty  # 0 but on HAND ROTATE (config.ProximityConfig)
         return rewards, {
             "proximity/mean": stats_now.mean.mean().item(),
             "proximity/uncertainty": stats_next.std.mean().item(),

@@ -4,48 +4,56 @@
 
 A reward source is any ``rollouts.RewardSource``: ``pretrain()`` once, then per iteration
 ``rewards(rollout)`` -> (T, N) rewards and ``update(rollout)`` (both return logs for
-``metrics.csv``). Here goal proximity's Eq. 5 gets a constant cost per step, a variant one might
-try to make the agent hurry; any other idea plugs in the same way.
+``metrics.csv``). Here goal proximity's Eq. 5 becomes potential-based shaping (Ng, Harada and
+Russell 1999): gamma * fbar(s') - fbar(s) - lambda U(s') in place of fbar(s') - fbar(s) - lambda U(s'),
+the form whose optimal policies are those of the task without it. Any other idea plugs in the
+same way.
 """
 
 from __future__ import annotations
 
 import torch
 
-from goalprox_tutorial.proximity import GoalProximityReward
-from goalprox_tutorial.rollouts import Rollout
+from goalprox_tutorial.proximity import GoalProximityReward, ensemble_stats
+from goalprox_tutorial.rollouts import Rollout, evaluate_states
 from goalprox_tutorial.runs import load_training_demos
 from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.training import TrainConfig, TrainResult, train
 
 
-class ProximityWithStepCost(GoalProximityReward):
-    """Eq. 5 minus ``step_cost`` on every transition; the online update (Eq. 2) is unchanged."""
+class ProximityAsPotential(GoalProximityReward):
+    """Eq. 5 with the next state's proximity discounted by ``gamma``; the online update (Eq. 2) is
+    unchanged."""
 
-    def __init__(self, *args, step_cost: float = 0.01, **kwargs) -> None:
+    def __init__(self, *args, gamma: float = 0.99, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self.step_cost = step_cost
+        self.gamma = gamma
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
-        rewards, logs = super().rewards(rollout)
-        return rewards - self.step_cost, {**logs, "mine/step_cost": self.step_cost}
+        with torch.no_grad():
+            now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N): M members
+        stats_now, stats_next = ensemble_stats(now), ensemble_stats(following)
+        potential_now, potential_next = stats_now.mean.clamp(0, 1), stats_next.mean.clamp(0, 1)
+        rewards = self.gamma * potential_next - potential_now - self.config.uncertainty_coef * stats_next.std
+        return rewards, {"proximity/mean": stats_now.mean.mean().item(), "mine/gamma": self.gamma}
 
 
-def train_with_step_cost(config: TrainConfig, step_cost: float = 0.01, out_dir: str | None = None) -> TrainResult:
-    """Algorithm 1 of ``config`` (a goalprox config) with ``ProximityWithStepCost`` as its reward."""
-    source = ProximityWithStepCost(
+def train_with_potential(config: TrainConfig, out_dir: str | None = None) -> TrainResult:
+    """Algorithm 1 of ``config`` (a goalprox config) with ``ProximityAsPotential`` as its reward, at
+    PPO's own discount."""
+    source = ProximityAsPotential(
         load_training_demos(config),  # the run's demonstrations, checked to be of its task and coverage
         config.proximity,
         torch.Generator().manual_seed(config.seed),
         horizon=config.max_steps,
         num_actions=get_task(config.task).num_actions,
-        step_cost=step_cost,
+        gamma=config.ppo.gamma,
     )
     return train(config, out_dir, reward_source=source)
 
 
 if __name__ == "__main__":
-    result = train_with_step_cost(TrainConfig.for_task("navigation", fast=True))
+    result = train_with_potential(TrainConfig.for_task("navigation", fast=True))
     print(
         f"goal completion after {result.metrics[-1]['env_steps']:,} steps: {result.metrics[-1]['goal_completion']:.2f}"
     )

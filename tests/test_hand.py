@@ -13,9 +13,9 @@ import gymnasium_robotics
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
-from helpers import DEMOS_ROOT
+from helpers import DEMOS_ROOT, REPO_ROOT
 
-from goalprox_tutorial import demos, experts, make_env, rendering
+from goalprox_tutorial import demos, experiments, experts, make_env, rendering
 from goalprox_tutorial.__main__ import main
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.tasks import get_task, hand
@@ -111,6 +111,27 @@ def test_the_settings_are_tables_2_and_3():
     assert config.noise == 0.35 and config.proximity.lr == 1e-4 and config.proximity.online_samples == 4096
     assert config.proximity.batch_size == 128 and config.policy.normalize_obs
     assert config.demos_path().name == "hand_rotate_noise0.0"
+
+
+def test_goal_proximity_pays_the_authors_step_penalty_and_a_preset_removes_it():
+    default, without = (
+        TrainConfig.for_task("hand_rotate"),
+        TrainConfig.for_task("hand_rotate", preset="no-step-penalty"),
+    )
+    assert default.proximity.step_penalty == 0.005 and without.proximity.step_penalty == 0.0
+    changed = {k for k, v in without.to_dict()["proximity"].items() if default.to_dict()["proximity"][k] != v}
+    assert changed == {"step_penalty"} and without.variant == "no-step-penalty"
+    assert all(
+        TrainConfig.for_task(task).proximity.step_penalty == 0.0 for task in ("navigation", "fetch_push", "ant_reach")
+    )
+    with pytest.raises(ValueError, match="'no-step-penalty' is defined for \\('hand_rotate',\\)"):
+        TrainConfig.for_task("navigation", preset="no-step-penalty")
+    # the run made before the penalty existed records no such field, and reads as without it
+    saved = json.loads(
+        (REPO_ROOT / "data/results/hand_rotate/noise0.35/goalprox+no-step-penalty/seed0/config.json").read_text()
+    )
+    assert "step_penalty" not in saved["proximity"]
+    assert experiments.config_from_json(saved).proximity.step_penalty == 0.0
 
 
 def test_a_gait_is_a_bounded_periodic_action_sequence():

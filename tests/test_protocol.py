@@ -2,6 +2,7 @@
 the training-episode measure: each changes what it says and nothing else."""
 
 import collections
+import dataclasses
 import re
 
 import numpy as np
@@ -448,3 +449,15 @@ def test_the_no_uncertainty_preset_rewards_the_change_of_the_mean_only(navigatio
     assert nxt.std.abs().sum() > 0  # the ensemble does disagree: the default would subtract it
     with_penalty = proximity_rewards(now.mean, nxt.mean, nxt.std, 0.01).reshape(rewards.shape)
     assert not torch.allclose(rewards, with_penalty)
+
+
+def test_the_step_penalty_subtracts_its_constant_from_every_reward(navigation_demos_25):
+    env = make_env("navigation", num_envs=4)
+    rollout, _ = collect_rollout(env, ActorCritic((19, 19, 4), env.single_action_space), env.reset(seed=2)[0], 6)
+    source = make_reward_source(TrainConfig.for_task("navigation"), navigation_demos_25, torch.Generator())
+    rewards = {}
+    for penalty in (0.0, 0.25):  # the same ensemble, with and without the penalty
+        source.config = dataclasses.replace(source.config, step_penalty=penalty)
+        rewards[penalty], _ = source.rewards(rollout)
+    torch.testing.assert_close(rewards[0.25], rewards[0.0] - 0.25)
+    assert rewards[0.0].std() > 0  # Eq. 5 itself varies: the constant is all that differs

@@ -10,7 +10,9 @@ import pytest
 import torch
 from helpers import REPO_ROOT, TINY
 
-from goalprox_tutorial.training import TrainConfig
+from goalprox_tutorial.proximity import GoalProximityReward
+from goalprox_tutorial.rollouts import evaluate_states
+from goalprox_tutorial.training import TrainConfig, collect_rollout, make_env
 
 
 def recipe(name: str):
@@ -45,8 +47,17 @@ def test_the_proximity_reward_drives_mountaincar_to_the_flag(monkeypatch):
 def test_a_reward_source_of_one_s_own_runs_in_algorithm_1():
     own = recipe("own_reward_source")
     config = TrainConfig.for_task("navigation", **TINY, total_steps=3 * 8 * 16)
-    result = own.train_with_step_cost(config, step_cost=0.5)
-    assert isinstance(result.reward_source, own.ProximityWithStepCost)
+    result = own.train_with_potential(config)
+    source = result.reward_source
+    assert isinstance(source, own.ProximityAsPotential) and source.gamma == config.ppo.gamma
     last = result.metrics[-1]
-    assert last["mine/step_cost"] == 0.5 and "proximity/loss" in last  # its logs, and Eq. 2 still ran
-    assert last["reward/raw_mean"] < -0.4  # Eq. 5 is within [-1.01, 1]; the cost moves every reward down
+    assert last["mine/gamma"] == config.ppo.gamma and "proximity/loss" in last  # its logs, and Eq. 2 still ran
+    # its reward is Eq. 5 less (1 - gamma) fbar(s'), on a rollout of the trained policy
+    env = make_env("navigation", num_envs=4, **config.env_params())
+    rollout, _ = collect_rollout(env, result.model, env.reset(seed=1)[0], 8)
+    shaped, _ = source.rewards(rollout)
+    eq5, _ = GoalProximityReward.rewards(source, rollout)
+    with torch.no_grad():
+        _, following = evaluate_states(source.ensemble, rollout)
+    torch.testing.assert_close(shaped, eq5 - (1 - source.gamma) * following.mean(0).clamp(0, 1))
+    assert not torch.allclose(shaped, eq5)
