@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import torch
 
-from goalprox_tutorial.proximity import GoalProximityReward, ensemble_stats
+from goalprox_tutorial.proximity import GoalProximityReward, ensemble_stats, proximity_rewards
 from goalprox_tutorial.rollouts import Rollout, evaluate_states
 from goalprox_tutorial.runs import load_training_demos
 from goalprox_tutorial.tasks import get_task
@@ -32,9 +32,10 @@ class ProximityAsPotential(GoalProximityReward):
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
         with torch.no_grad():
             now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N): M members
-        stats_now, stats_next = ensemble_stats(now), ensemble_stats(following)
-        potential_now, potential_next = stats_now.mean.clamp(0, 1), stats_next.mean.clamp(0, 1)
-        rewards = self.gamma * potential_next - potential_now - self.config.uncertainty_coef * stats_next.std
+        unbiased = self.config.uncertainty_unbiased
+        stats_now, stats_next = ensemble_stats(now, unbiased), ensemble_stats(following, unbiased)
+        eq5 = proximity_rewards(stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef)
+        rewards = eq5 - (1 - self.gamma) * stats_next.mean.clamp(0, 1)  # gamma fbar(s') in place of fbar(s')
         return rewards, {"proximity/mean": stats_now.mean.mean().item(), "mine/gamma": self.gamma}
 
 
