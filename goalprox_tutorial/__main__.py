@@ -6,7 +6,7 @@
     python -m goalprox_tutorial sweep --task navigation --methods goalprox,gaifo-s,gaifo,gail,bc,bco,sqil \\
         --coverages 1.0,0.75,0.5,0.25 --seeds 0,1,2 --total-steps 2000000 --out data/results
     python -m goalprox_tutorial plot --results data/results/navigation --out FIG.png
-    python -m goalprox_tutorial summarize --task navigation
+    python -m goalprox_tutorial summarize --task navigation [--figure7]
 
 ``train`` takes every field of ``config.TrainConfig`` as a flag (``--ppo-learning-rate`` for
 ``ppo.learning_rate``); ``python -m goalprox_tutorial train --help`` lists them by section with
@@ -272,11 +272,14 @@ def _plot(args: argparse.Namespace, argv: list[str]) -> None:
 
 
 def _summarize(args: argparse.Namespace, argv: list[str]) -> None:
-    from goalprox_tutorial.experiments import summary_markdown, summary_rows
+    from goalprox_tutorial.experiments import generalisation_markdown, summary_markdown, summary_rows
 
     if not summary_rows(args.task, Path(args.results)):
         raise FileNotFoundError(f"no finished {args.task} runs under {Path(args.results) / args.task}")
-    print(summary_markdown(args.task, Path(args.results)))
+    if args.figure7:
+        print(generalisation_markdown(args.task, Path(args.results)))
+    else:
+        print(summary_markdown(args.task, Path(args.results)))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -405,6 +408,11 @@ def build_parser() -> argparse.ArgumentParser:
     summarize = commands.add_parser("summarize", help="table of final results under data/results")
     summarize.add_argument("--task", default="navigation", choices=sorted(TASKS))
     summarize.add_argument("--results", default=str(RESULTS_ROOT), help="results root (default: data/results)")
+    summarize.add_argument(
+        "--figure7",
+        action="store_true",
+        help="Figure 7's table instead: one row per setting, one column per method, the paper's reading beside ours",
+    )
     summarize.set_defaults(run=_summarize)
     return parser
 

@@ -90,6 +90,41 @@ def paper_generalisation(task: str, env_steps: int = 2_000_000) -> dict[str, dic
     }
 
 
+# Figure 7's panels: the settings (easy to hard) and the methods the paper draws, per task
+FIGURE7_SETTINGS = {
+    "navigation": ["cov1.0", "cov0.75", "cov0.5", "cov0.25"],
+    "fetch_push": ["noise1.0", "noise1.25", "noise1.75", "noise2.0"],
+}
+FIGURE7_METHODS = {"navigation": ["goalprox", "gail", "gaifo-s", "bc"], "fetch_push": ["goalprox", "gaifo-s", "bc"]}
+
+
+def generalisation_markdown(task: str, root: Path = RESULTS_ROOT, env_steps: int = 2_000_000) -> str:
+    """Figure 7 of ``task`` as a markdown table, one row per setting and one column per method:
+    our final goal completion on the fixed evaluation episodes, mean ± std over the finished seeds
+    (their number in brackets; no std for one seed), then the paper's reading at ``env_steps`` (its measure: the last
+    training episodes); "-" where a run or a reading is missing."""
+    if task not in FIGURE7_SETTINGS:
+        raise ValueError(f"Figure 7 has panels for {sorted(FIGURE7_SETTINGS)}, not {task!r}")
+    methods = FIGURE7_METHODS[task]
+    ours = {(row["setting"], row["method"]): row for row in summary_rows(task, root, methods)}
+    paper = paper_generalisation(task, env_steps)
+    lines = ["| setting | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
+    for setting in FIGURE7_SETTINGS[task]:
+        cells = []
+        for method in methods:
+            row = ours.get((setting, method))
+            if row is None:
+                measured = "-"
+            elif len(row["seeds"]) == 1:
+                measured = f"{row['goal_completion_mean']:.3f} (1)"
+            else:
+                measured = f"{row['goal_completion_mean']:.3f} ± {row['goal_completion_std']:.3f} ({len(row['seeds'])})"
+            reading = paper.get(setting, {}).get(method)
+            cells.append(f"{measured} · paper {'-' if reading is None else f'≈ {reading:.2f}'}")
+        lines.append(f"| {setting} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def summary_rows(task: str, root: Path = RESULTS_ROOT, methods: Sequence[str] | None = None) -> list[dict[str, Any]]:
     """One row per (setting, method), of ``methods`` only if given: final goal completion mean
     and std over seeds, and more."""

@@ -207,6 +207,13 @@ def test_summarize_of_nothing_says_so(tmp_path):
     assert done.returncode != 0 and "no finished navigation runs" in done.stderr
 
 
+def test_summarize_figure7_prints_the_committed_runs_table_and_refuses_a_task_without_the_panel():
+    done = cli("summarize", "--task", "fetch_push", "--figure7")
+    assert done.returncode == 0 and done.stdout.strip() == experiments.generalisation_markdown("fetch_push")
+    refused = cli("summarize", "--task", "maze2d", "--figure7")
+    assert refused.returncode != 0 and "Figure 7 has panels for ['fetch_push', 'navigation']" in refused.stderr
+
+
 def test_the_papers_figure_7_readings_share_figure_5s_panels_and_name_their_steps():
     for task, setting in (("navigation", "cov0.25"), ("fetch_push", "noise1.75")):
         at_5m = experiments.paper_generalisation(task, 5_000_000)[setting]

@@ -181,6 +181,19 @@ def test_results_layout_is_read_back_and_summarised(tmp_path):
     assert row["train_goal_completion_mean"] == pytest.approx(np.mean(trains))
     assert experiments.summary_rows("navigation", root=tmp_path, methods=["goalprox"]) == [row]
     assert "goalprox" not in experiments.summary_markdown("navigation", root=tmp_path, methods=["bc", "gail"])
+    # Figure 7's table: a row per coverage, our mean ± std (seeds) beside the paper's reading at 2M
+    figure7 = experiments.generalisation_markdown("navigation", root=tmp_path).splitlines()
+    assert figure7[0] == "| setting | goalprox | gail | gaifo-s | bc |"
+    cov25 = next(line for line in figure7 if line.startswith("| cov0.25 |"))
+    paper = experiments.paper_generalisation("navigation")["cov0.25"]
+    spread = f"{np.mean(finals):.3f} ± {np.std(finals):.3f} (2)"
+    assert cov25.split(" | ")[1:3] == [
+        f"{spread} · paper ≈ {paper['goalprox']:.2f}",
+        f"- · paper ≈ {paper['gail']:.2f}",
+    ]
+    assert next(line for line in figure7 if line.startswith("| cov1.0 |")).count("- · paper") == 4
+    with pytest.raises(ValueError, match="Figure 7 has panels for .*not 'maze2d'"):
+        experiments.generalisation_markdown("maze2d", root=tmp_path)
 
 
 def test_a_second_stage_starts_from_the_first_stages_policy_and_refuses_another_network(tmp_path):
