@@ -39,3 +39,15 @@ def test_the_readme_s_figure_7_tables_are_the_committed_runs():
             f"the README's Figure 7 table of {task} is not the committed runs': paste the output of "
             f"`python -m goalprox_tutorial summarize --task {task} --figure7`"
         )
+
+
+def test_every_results_row_of_the_readme_is_summarize_s_row_of_the_committed_runs():
+    from goalprox_tutorial.experiments import summary_markdown
+    from goalprox_tutorial.tasks import TASKS
+
+    summarized = {line for task in TASKS for line in summary_markdown(task).splitlines()}
+    readme = (ROOT / "README.md").read_text().splitlines()
+    rows = [line for line in readme if re.match(r"\| (cov|noise)[\d.]+ \| [\w+.-]+ \| [\d,]+ \|", line)]
+    assert len(rows) >= 20, "the README's results tables were not found"
+    stale = [row for row in rows if row not in summarized]
+    assert not stale, f"README rows that are not `python -m goalprox_tutorial summarize --task T`'s: {stale}"
