@@ -126,10 +126,11 @@ def generalisation_markdown(task: str, root: Path = RESULTS_ROOT, env_steps: int
 
 
 def summary_rows(task: str, root: Path = RESULTS_ROOT, methods: Sequence[str] | None = None) -> list[dict[str, Any]]:
-    """One row per (setting, method), of ``methods`` only if given: final goal completion mean
-    and std over seeds, and more."""
+    """One row per (setting, method), of ``methods`` only if given, settings from easy to hard
+    (as in Figure 7): final goal completion mean and std over seeds, and more."""
     rows = []
-    for method_dir in sorted((root / task).glob("*/*")):
+    method_dirs = sorted((root / task).glob("*/*"), key=lambda d: (_setting_order(d.parent.name), d.name))
+    for method_dir in method_dirs:
         setting, method = method_dir.parent.name, method_dir.name
         if methods is not None and method not in methods:
             continue

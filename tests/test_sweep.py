@@ -1,6 +1,7 @@
 """The sweep and plot commands: resumable parallel runs, and the figure read back from files."""
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -205,6 +206,16 @@ def test_a_preset_sweep_writes_the_variant(tmp_path):
 def test_summarize_of_nothing_says_so(tmp_path):
     done = cli("summarize", "--task", "navigation", "--results", str(tmp_path))
     assert done.returncode != 0 and "no finished navigation runs" in done.stderr
+
+
+def test_summary_rows_run_from_easy_to_hard_settings_as_in_figure_7(tmp_path):
+    for setting in ("cov0.25", "cov1.0", "cov0.5"):  # committed BC runs, copied in no particular order
+        shutil.copytree(
+            experiments.run_dir("navigation", setting, "bc", 0),
+            experiments.run_dir("navigation", setting, "bc", 0, tmp_path),
+        )
+    rows = experiments.summary_rows("navigation", root=tmp_path)
+    assert [row["setting"] for row in rows] == ["cov1.0", "cov0.5", "cov0.25"]
 
 
 def test_summarize_figure7_prints_the_committed_runs_table_and_refuses_a_task_without_the_panel():
