@@ -101,8 +101,8 @@ FIGURE7_METHODS = {"navigation": ["goalprox", "gail", "gaifo-s", "bc"], "fetch_p
 def generalisation_markdown(task: str, root: Path = RESULTS_ROOT, env_steps: int = 2_000_000) -> str:
     """Figure 7 of ``task`` as a markdown table, one row per setting and one column per method:
     our final goal completion on the fixed evaluation episodes, mean ± std over the finished seeds
-    (their number in brackets; no std for one seed), then the paper's reading at ``env_steps`` (its measure: the last
-    training episodes); "-" where a run or a reading is missing."""
+    (their number in brackets; no std for one seed), then the paper's reading at ``env_steps``
+    (its measure: the last training episodes); "-" where a run or a reading is missing."""
     if task not in FIGURE7_SETTINGS:
         raise ValueError(f"Figure 7 has panels for {sorted(FIGURE7_SETTINGS)}, not {task!r}")
     methods = FIGURE7_METHODS[task]
