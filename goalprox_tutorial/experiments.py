@@ -90,12 +90,14 @@ def paper_generalisation(task: str, env_steps: int = 2_000_000) -> dict[str, dic
     }
 
 
-# Figure 7's panels: the settings (easy to hard) and the methods the paper draws, per task
-FIGURE7_SETTINGS = {
-    "navigation": ["cov1.0", "cov0.75", "cov0.5", "cov0.25"],
-    "fetch_push": ["noise1.0", "noise1.25", "noise1.75", "noise2.0"],
-}
+# Figure 7's panels: the methods we run at each of the paper's settings, per task
 FIGURE7_METHODS = {"navigation": ["goalprox", "gail", "gaifo-s", "bc"], "fetch_push": ["goalprox", "gaifo-s", "bc"]}
+
+
+def figure7_settings(task: str) -> list[str]:
+    """The settings of ``task``'s Figure 7 panel (those the paper's readings have), easy to hard:
+    ``["cov1.0", "cov0.75", "cov0.5", "cov0.25"]`` for NAVIGATION."""
+    return sorted(paper_generalisation(task), key=_setting_order)
 
 
 def generalisation_markdown(task: str, root: Path = RESULTS_ROOT, env_steps: int = 2_000_000) -> str:
@@ -103,13 +105,13 @@ def generalisation_markdown(task: str, root: Path = RESULTS_ROOT, env_steps: int
     our final goal completion on the fixed evaluation episodes, mean ± std over the finished seeds
     (their number in brackets; no std for one seed), then the paper's reading at ``env_steps``
     (its measure: the last training episodes); "-" where a run or a reading is missing."""
-    if task not in FIGURE7_SETTINGS:
-        raise ValueError(f"Figure 7 has panels for {sorted(FIGURE7_SETTINGS)}, not {task!r}")
+    if task not in FIGURE7_METHODS:
+        raise ValueError(f"Figure 7 has panels for {sorted(FIGURE7_METHODS)}, not {task!r}")
     methods = FIGURE7_METHODS[task]
     ours = {(row["setting"], row["method"]): row for row in summary_rows(task, root, methods)}
     paper = paper_generalisation(task, env_steps)
     lines = ["| setting | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
-    for setting in FIGURE7_SETTINGS[task]:
+    for setting in figure7_settings(task):
         cells = []
         for method in methods:
             row = ours.get((setting, method))

@@ -31,10 +31,10 @@ def test_the_readme_quotes_the_paper_s_numbers_of_the_data_file():
 
 
 def test_the_readme_s_figure_7_tables_are_the_committed_runs():
-    from goalprox_tutorial.experiments import FIGURE7_SETTINGS, generalisation_markdown
+    from goalprox_tutorial.experiments import FIGURE7_METHODS, generalisation_markdown
 
     readme = (ROOT / "README.md").read_text()
-    for task in FIGURE7_SETTINGS:
+    for task in FIGURE7_METHODS:
         assert generalisation_markdown(task) in readme, (
             f"the README's Figure 7 table of {task} is not the committed runs': paste the output of "
             f"`python -m goalprox_tutorial summarize --task {task} --figure7`"
