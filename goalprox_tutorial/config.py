@@ -231,6 +231,9 @@ class TrainConfig:
     # ANT REACH's training episodes (not evaluation) also end when the ant is unhealthy: too low,
     # too high or upside down (ant.unhealthy; the authors' expert check, switched off in their code)
     terminate_unhealthy: bool = False
+    # ANT REACH: the initial-state noise also on the goal marker's free joint (its height and
+    # orientation), as the authors' code adds it to every entry of qpos; the paper: joint angles only
+    marker_noise: bool = False
     seed: int = 0  # of the networks, the sampling and the training environments
     total_steps: int = 2_000_000  # environment steps
     # PPO's learning rate decays linearly to 0 over this many steps (0 = over total_steps). The
@@ -343,7 +346,8 @@ class TrainConfig:
             max_steps = self.eval_max_steps or get_task(self.task).default_max_steps
         layout = {} if self.state_layout == "paper" else {"state_layout": self.state_layout}
         unhealthy = {"terminate_unhealthy": True} if self.terminate_unhealthy and not evaluation else {}
-        return {"max_steps": max_steps, **knob, **layout, **unhealthy}
+        marker = {"marker_noise": True} if self.marker_noise else {}
+        return {"max_steps": max_steps, **knob, **layout, **unhealthy, **marker}
 
     def demos_path(self) -> Path:
         if self.demos:
@@ -375,6 +379,8 @@ class TrainConfig:
         if self.terminate_unhealthy and not spec.ends_unhealthy:
             tasks = [name for name, task in TASKS.items() if task.ends_unhealthy]
             raise ValueError(f"terminate_unhealthy is for {tasks} only; {self.task}'s episodes have no unhealthy end")
+        if self.marker_noise and self.task != "ant_reach":
+            raise ValueError(f"marker_noise is for ANT REACH only (its goal marker); {self.task} has none")
         if self.proximity.action_input and self.proximity.agent_data != "acted":
             raise ValueError(
                 "proximity.action_input needs proximity.agent_data='acted' (the actions of the states acted in)"

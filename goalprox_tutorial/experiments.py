@@ -279,7 +279,8 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     lacks are left out; a setting the file does not record takes TrainConfig's default, which need
     not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M), except
     ``policy.obs_stats_update``: a file without it reads as "after_update" (the order of commits
-    74f049e..3dfc5af), and ``proximity.step_penalty``: without it, 0 (as every run before it had)."""
+    74f049e..3dfc5af), ``proximity.step_penalty``: without it, 0 (as every run before it had), and
+    ANT REACH's ``marker_noise``: without it, True (the noise was on the goal marker too)."""
     values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
     values.update({name: {} for name in SECTIONS})
     run_fields = {f.name for f in dataclasses.fields(TrainConfig)} - set(SECTIONS)
@@ -294,4 +295,7 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     values["policy"].setdefault("obs_stats_update", "after_update")
     # a file from before proximity.step_penalty (HAND ROTATE's default since then) had none
     values["proximity"].setdefault("step_penalty", 0.0)
+    # an ANT REACH file from before marker_noise had the noise on the goal marker too
+    if values["settings_of"] == "ant_reach":
+        values.setdefault("marker_noise", True)
     return TrainConfig.from_dict(values)

@@ -82,6 +82,7 @@ PRESET_TASKS = {  # others: every task
     "authors": ("navigation",),
     "authors-state": ("fetch_push", "fetch_pick"),
     "no-step-penalty": ("hand_rotate",),
+    "marker-noise": ("ant_reach",),
 }
 PRESETS: dict[str, dict[str, Any]] = {
     "no-online": {"proximity": {"online_update": False}},  # offline proximity only: Eq. 1, never Eq. 2
@@ -97,6 +98,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "standardized-inputs": {"discriminator": {"standardize_inputs": True}},
     "authors-state": {"state_layout": "authors"},  # FETCH: fetch.AUTHORS_STATE_LAYOUT, its own demonstrations
     "no-step-penalty": {"proximity": {"step_penalty": 0.0}},  # HAND: Eq. 5 alone, without the authors' 0.005 per step
+    "marker-noise": {"marker_noise": True},  # ANT: the noise on the goal marker's pose too (the authors' code)
     # Figure 9: the discount of the labels delta^(T - t) (0.95 is the default)
     **{f"delta{delta}": {"proximity": {"delta": delta}} for delta in (0.8, 0.9, 0.99)},
     "authors": {

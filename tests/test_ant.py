@@ -15,7 +15,7 @@ import torch
 from gymnasium.vector import AutoresetMode
 from helpers import DEMOS_ROOT, regenerate_demos
 
-from goalprox_tutorial import demos, make_env, rendering
+from goalprox_tutorial import demos, experiments, make_env, rendering
 from goalprox_tutorial.baselines.oracle import TaskReward
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.ppo import ActorCritic
@@ -80,14 +80,32 @@ def test_goals_lie_5_m_away_ahead_or_to_the_sides():
 
 
 @pytest.mark.parametrize("noise", [0.0, 0.05])
-def test_the_noise_knob_perturbs_the_initial_joints_uniformly(noise):
-    env = ant.AntReachVecEnv(4000, noise=noise, seed=0)
+@pytest.mark.parametrize("marker_noise", [False, True])
+def test_the_noise_knob_perturbs_the_initial_joints_uniformly(noise, marker_noise):
+    env = ant.AntReachVecEnv(4000, noise=noise, seed=0, marker_noise=marker_noise)
     start = np.concatenate([ant.INIT_QPOS, ant.GOAL_INIT_QPOS])
-    offset = np.delete(env.qpos - start, [15, 16], axis=1)  # the goal's x, y are set after the noise
-    assert np.abs(offset).max() <= noise
+    offset = env.qpos - start
+    ant_offset, marker_offset = offset[:, : ant.NQ - 7], offset[:, ant.NQ - 5 :]  # the goal's x, y are set
+    assert np.abs(ant_offset).max() <= noise
     if noise:
-        assert np.abs(offset).max() > 0.99 * noise and abs(offset.mean()) < 0.01 * noise
+        assert np.abs(ant_offset).max() > 0.99 * noise and abs(ant_offset.mean()) < 0.01 * noise
+    # the goal marker's height and orientation: noisy only as the authors' code has it
+    assert np.abs(marker_offset).max() == pytest.approx(noise if marker_noise else 0.0, rel=0.01)
     assert np.abs(env.qvel).max() <= ant.VELOCITY_NOISE and np.abs(env.qvel).max() > 0.99 * ant.VELOCITY_NOISE
+    assert ("marker_noise" in env.params) == marker_noise  # demonstrations' params are unchanged
+
+
+def test_marker_noise_is_a_setting_of_ant_reach_only_and_old_ant_runs_had_it():
+    assert "marker_noise" not in TrainConfig.for_task("ant_reach").env_params(evaluation=True)
+    authors = TrainConfig.for_task("ant_reach", preset="marker-noise")
+    assert authors.env_params()["marker_noise"] and authors.env_params(evaluation=True)["marker_noise"]
+    assert authors.variant == "marker-noise"
+    with pytest.raises(ValueError, match="marker_noise is for ANT REACH only"):
+        TrainConfig.for_task("fetch_push", marker_noise=True).validate()
+    # a config.json written before the setting existed: its runs had the noise on the marker
+    saved = TrainConfig.for_task("ant_reach").to_dict()
+    del saved["marker_noise"]
+    assert experiments.config_from_json(saved).marker_noise
 
 
 @pytest.mark.parametrize("noise", [-0.01, float("nan")])

@@ -23,19 +23,27 @@ State (132,) float32, ``STATE_LAYOUT`` (the authors' observation, in their order
 Action (8,) in [-1, 1]: torques (times 150) of the hip and ankle motors.
 
 Episode (the authors' ``reset_model``): the ant starts from the model's ``init_qpos`` (torso 0.55 m
-up, legs spread), with uniform noise in [-noise, noise] on every entry of ``qpos`` and in
-[-0.005, 0.005] on every velocity; the goal lies ``GOAL_DISTANCE`` = 5 m from the origin at an angle
-uniform in [0, pi] (ahead of the ant or to its sides). The episode lasts ``max_steps`` = 50 steps
-(5 s) and never ends early (``terminate_on_success=False``, the authors' code); it is a success once
-the torso has been within ``SUCCESS_DISTANCE`` = 0.5 m of the goal (the authors' ``found_goal``,
-counted once reached): ``info["at_goal"]`` is the current step's, ``info["success"]`` stays True for
-the rest of the episode. Demonstrations use ``terminate_on_success=True``: each ends at its first
-success, at the goal. ``terminate_unhealthy=True`` (for training the expert only) also ends an
-episode when ``unhealthy``: the torso below 0.2 m or above 1.0 m (the bounds of the authors'
-expert check, ``is_expert``, which their code leaves switched off) or upside down.
+up, legs spread), with uniform noise in [-noise, noise] on the ant's entries of ``qpos`` (its
+torso's position and orientation and its 8 joints: the paper's "initial joint angles") and in
+[-0.005, 0.005] on every velocity. The authors' code adds the noise to every entry of ``qpos``, the
+goal marker's free joint included (its height and orientation), which the demonstrations, made
+without noise, never show: ``marker_noise=True`` does that too. It is not the default, because it
+breaks a policy trained without noise for a reason unrelated to the ant's motion: at noise 0.05 the
+expert (0.970 at noise 0) reaches 0.055 with the authors' noise, 0.135 with it on the marker alone
+and 0.890 with it on the ant alone (``data/diagnostics/ant_reach/``). The goal lies
+``GOAL_DISTANCE`` = 5 m from the origin at an angle uniform in [0, pi] (ahead of the ant or to its
+sides). The episode lasts ``max_steps`` = 50 steps (5 s) and never ends early
+(``terminate_on_success=False``, the authors' code); it is a success once the torso has been within
+``SUCCESS_DISTANCE`` = 0.5 m of the goal (the authors' ``found_goal``, counted once reached):
+``info["at_goal"]`` is the current step's, ``info["success"]`` stays True for the rest of the
+episode. Demonstrations use ``terminate_on_success=True``: each ends at its first success, at the
+goal. ``terminate_unhealthy=True`` (for training the expert only) also ends an episode when
+``unhealthy``: the torso below 0.2 m or above 1.0 m (the bounds of the authors' expert check,
+``is_expert``, which their code leaves switched off) or upside down.
 Reward (for training an expert, the authors' reaching reward): ``1 - d / 5 - 0.005 |a|^2`` (their
 contact term is 0, as the forces are).
-Generalisation knob: ``noise`` (0, 0.01, 0.03, 0.05) on the initial joints; demonstrations use 0.
+Generalisation knob: ``noise`` (0, 0.01, 0.03, 0.05) on the initial joints; demonstrations use 0
+(where ``marker_noise`` changes nothing).
 
 Batching: all copies are stepped by one ``mujoco.rollout`` call per step (no Python loop over
 copies); random starts and goals are counter-based (``counter_random``), so N copies seeded
@@ -89,6 +97,7 @@ STATE_LAYOUT = (
 STATE_SHAPE = (len(STATE_LAYOUT),)  # (132,)
 ACTION_SHAPE = (len(JOINTS),)
 CONTACT = slice(NQ - 2 + NV, NQ - 2 + NV + 6 * NBODY)  # where the contact forces sit in the state
+MARKER_QPOS = slice(NQ - 7, NQ)  # the goal marker's free joint in qpos (position, quaternion)
 
 
 def validate_noise(noise: float) -> float:
@@ -123,10 +132,16 @@ def _rollout_data() -> mujoco.MjData:
     return mujoco.MjData(ant_model())
 
 
-def sample_episodes(seeds: np.ndarray, episodes: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Start qpos (N, 22), qvel (N, 20) and goal (N, 2) of episode ``episodes[i]`` of seed ``seeds[i]``."""
+def sample_episodes(
+    seeds: np.ndarray, episodes: np.ndarray, noise: float, marker_noise: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Start qpos (N, 22), qvel (N, 20) and goal (N, 2) of episode ``episodes[i]`` of seed ``seeds[i]``:
+    ``noise`` on the ant's qpos, and on the goal marker's too with ``marker_noise`` (the authors' code)."""
     u = episode_random_uniforms(seeds, episodes, NQ + NV + 1)
-    qpos = np.concatenate([INIT_QPOS, GOAL_INIT_QPOS]) + noise * (2.0 * u[:, :NQ] - 1.0)
+    offsets = noise * (2.0 * u[:, :NQ] - 1.0)
+    if not marker_noise:
+        offsets[:, MARKER_QPOS] = 0.0
+    qpos = np.concatenate([INIT_QPOS, GOAL_INIT_QPOS]) + offsets
     qvel = VELOCITY_NOISE * (2.0 * u[:, NQ : NQ + NV] - 1.0)
     angle = GOAL_ANGLES[0] + u[:, -1] * (GOAL_ANGLES[1] - GOAL_ANGLES[0])
     goal = GOAL_DISTANCE * np.stack([np.cos(angle), np.sin(angle)], axis=1)
@@ -198,12 +213,14 @@ class AntReachVecEnv(BatchedTaskEnv):
         seed: int | None = None,
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
         terminate_unhealthy: bool = False,
+        marker_noise: bool = False,
     ) -> None:
         action_space = gym.spaces.Box(-1.0, 1.0, shape=ACTION_SHAPE, dtype=np.float32)
         super().__init__(num_envs, max_steps, state_box(STATE_SHAPE), action_space, autoreset_mode)
         self.noise = validate_noise(noise)
         self.terminate_on_success = bool(terminate_on_success)
         self.terminate_unhealthy = bool(terminate_unhealthy)
+        self.marker_noise = bool(marker_noise)
         if seed is not None:
             self.reset(seed=seed)
 
@@ -216,6 +233,7 @@ class AntReachVecEnv(BatchedTaskEnv):
             "terminate_on_success": self.terminate_on_success,
             "success_distance": SUCCESS_DISTANCE,
             **({"terminate_unhealthy": True} if self.terminate_unhealthy else {}),
+            **({"marker_noise": True} if self.marker_noise else {}),
         }
 
     def _allocate(self) -> None:
@@ -225,7 +243,7 @@ class AntReachVecEnv(BatchedTaskEnv):
         self.found_goal = np.zeros(self.num_envs, dtype=bool)
 
     def _start_episodes(self, which: np.ndarray) -> None:
-        qpos, qvel, goal = sample_episodes(self._seeds[which], self._episodes[which], self.noise)
+        qpos, qvel, goal = sample_episodes(self._seeds[which], self._episodes[which], self.noise, self.marker_noise)
         self.qpos[which], self.qvel[which], self.goal[which] = qpos, qvel, goal
         self.found_goal[which] = False
 
@@ -264,8 +282,11 @@ class AntReachEnv(SingleTaskEnv):
         max_steps: int = DEFAULT_MAX_STEPS,
         terminate_on_success: bool = False,
         render_mode: str | None = None,
+        marker_noise: bool = False,
     ) -> None:
-        batch = AntReachVecEnv(1, noise, max_steps, terminate_on_success, autoreset_mode=AutoresetMode.DISABLED)
+        batch = AntReachVecEnv(
+            1, noise, max_steps, terminate_on_success, autoreset_mode=AutoresetMode.DISABLED, marker_noise=marker_noise
+        )
         super().__init__(batch, render_mode)
 
     def _render(self) -> np.ndarray:
