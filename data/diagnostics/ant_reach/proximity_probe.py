@@ -79,6 +79,7 @@ def main() -> None:
     result = training.load_trained(run)
     config = result.config
     trained = result.reward_source.ensemble.eval()
+    torch.manual_seed(config.seed)  # the offline ensemble's initialisation
     offline_source = training.make_reward_source(
         config, load_training_demos(config), torch.Generator().manual_seed(config.seed)
     )
