@@ -24,22 +24,22 @@ Action (8,) in [-1, 1]: torques (times 150) of the hip and ankle motors.
 
 Episode (the authors' ``reset_model``): the ant starts from the model's ``init_qpos`` (torso 0.55 m
 up, legs spread), with uniform noise in [-noise, noise] on the ant's entries of ``qpos`` (its
-torso's position and orientation and its 8 joints: the paper's "initial joint angles") and in
-[-0.005, 0.005] on every velocity. The authors' code adds the noise to every entry of ``qpos``, the
-goal marker's free joint included (its height and orientation), which the demonstrations, made
-without noise, never show: ``marker_noise=True`` does that too. It is not the default, because it
-breaks a policy trained without noise for a reason unrelated to the ant's motion: at noise 0.05 the
-expert (0.970 at noise 0) reaches 0.055 with the authors' noise, 0.135 with it on the marker alone
-and 0.890 with it on the ant alone (``data/diagnostics/ant_reach/``). The goal lies
-``GOAL_DISTANCE`` = 5 m from the origin at an angle uniform in [0, pi] (ahead of the ant or to its
-sides). The episode lasts ``max_steps`` = 50 steps (5 s) and never ends early
-(``terminate_on_success=False``, the authors' code); it is a success once the torso has been within
-``SUCCESS_DISTANCE`` = 0.5 m of the goal (the authors' ``found_goal``, counted once reached):
-``info["at_goal"]`` is the current step's, ``info["success"]`` stays True for the rest of the
-episode. Demonstrations use ``terminate_on_success=True``: each ends at its first success, at the
-goal. ``terminate_unhealthy=True`` (for training the expert only) also ends an episode when
-``unhealthy``: the torso below 0.2 m or above 1.0 m (the bounds of the authors' expert check,
-``is_expert``, which their code leaves switched off) or upside down.
+torso's position and orientation and its 8 joints, as the paper describes the noise) and in [-0.005,
+0.005] on every velocity. The authors' code adds the noise to every entry of ``qpos``, the goal
+marker's free joint included (its height and orientation), which the demonstrations, made without
+noise, never show: ``marker_noise=True`` does that too. It is not the default, because it breaks a
+policy trained without noise for a reason unrelated to the ant's motion: at noise 0.05 the expert
+(0.970 at noise 0) reaches 0.055 with the authors' noise, 0.135 with it on the marker alone and
+0.900 with it on the ant alone (``data/diagnostics/ant_reach/``). The goal lies ``GOAL_DISTANCE`` =
+5 m from the origin at an angle uniform in [0, pi] (ahead of the ant or to its sides). The episode
+lasts ``max_steps`` = 50 steps (5 s) and never ends early (``terminate_on_success=False``, the
+authors' code); it is a success once the torso has been within ``SUCCESS_DISTANCE`` = 0.5 m of the
+goal (the authors' ``found_goal``, counted once reached): ``info["at_goal"]`` is the current step's,
+``info["success"]`` stays True for the rest of the episode. Demonstrations use
+``terminate_on_success=True``: each ends at its first success, at the goal.
+``terminate_unhealthy=True`` (for training the expert only) also ends an episode when ``unhealthy``:
+the torso below 0.2 m or above 1.0 m (the bounds of the authors' expert check, ``is_expert``, which
+their code leaves switched off) or upside down.
 Reward (for training an expert, the authors' reaching reward): ``1 - d / 5 - 0.005 |a|^2`` (their
 contact term is 0, as the forces are).
 Generalisation knob: ``noise`` (0, 0.01, 0.03, 0.05) on the initial joints; demonstrations use 0
