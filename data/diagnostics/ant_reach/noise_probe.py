@@ -26,9 +26,9 @@ ENTRIES = {  # qpos entries that keep their noise
     "none (noise 0)": [],
     "all (the authors' code)": list(range(ant.NQ)),
     "torso height and orientation": list(range(2, 7)),
-    "8 joints": list(range(7, 15)),
-    "ant (torso and joints; the default)": list(range(0, 15)),
-    "goal marker (height, orientation)": list(range(ant.NQ - 5, ant.NQ)),
+    "8 joints": list(range(7, ant.MARKER_QPOS.start)),
+    "ant (torso and joints; the default)": list(range(ant.MARKER_QPOS.start)),
+    "goal marker (height, orientation)": list(range(ant.NQ))[ant.MARKER_QPOS][2:],  # x, y: set to the goal
 }
 
 
