@@ -28,7 +28,9 @@ ENTRIES = {  # qpos entries that keep their noise
     "torso height and orientation": list(range(2, 7)),
     "8 joints": list(range(7, ant.MARKER_QPOS.start)),
     "ant (torso and joints; the default)": list(range(ant.MARKER_QPOS.start)),
-    "goal marker (height, orientation)": list(range(ant.NQ))[ant.MARKER_QPOS][2:],  # x, y: set to the goal
+    "goal marker (height, orientation)": list(
+        range(ant.MARKER_QPOS.start + 2, ant.MARKER_QPOS.stop)
+    ),  # x, y: set to the goal
 }
 
 
