@@ -59,7 +59,7 @@ class PolicyConfig:
     # log-probabilities, then bounds their shift too; measured in presets.py) or "after_update" (PPO starts
     # at ratio 1; the shift comes after the clip). A config.json without this field reads as
     # "after_update" (experiments.config_from_json), as runs from commit 74f049e until this setting
-    # (3dfc5af) ran; earlier ones ran "before_update"
+    # (3dfc5af) ran (earlier ones ran "before_update"); without normalize_obs, as the default
     obs_stats_update: str = "before_update"
 
 
@@ -71,6 +71,7 @@ class ProximityConfig:
     encoder: str = "spatial"  # as policy.encoder
     head: str = "paper"  # "paper": F.2 (grid: 64 ReLU); "code": the authors' (64 ReLU, 64 tanh, 64 tanh)
     lr: float = 1e-3  # Adam's learning rate (Table 3)
+    online_lr: float = 0.0  # Adam's learning rate of the online update (Eq. 2); 0 = lr, as the authors' code
     batch_size: int = 32  # expert states per minibatch, with as many agent states online (Table 3)
     pretrain_epochs: int = 5  # offline pretraining on Eq. 1 (0: none, the ablation)
     online_update: bool = True  # Eq. 2 after every policy update; False: the offline function only (ablation)
@@ -82,6 +83,11 @@ class ProximityConfig:
     # whole finished episodes including their final state s_T, all labelled 0 (authors' prox_func.py)
     agent_data: str = "acted"
     agent_sample_replacement: bool = True  # the authors drew agent states without replacement
+    expert_sample_replacement: bool = True  # the authors drew Eq. 2's expert states without replacement
+    # Eq. 2 labels the agent's successful episodes as the expert's (delta^(T - t), s_T included) and
+    # draws half of its expert-side states from them (the authors' --pf-with-success; off in their
+    # code and in the paper); only the agent's other episodes are labelled 0
+    with_success: bool = False
     delta: float = 0.95  # labels delta^(T - t)
     label_kind: str = "exp"  # "exp": delta^(T - t); "linear": 1 - (T - t) / H (ablation)
     uncertainty_coef: float = 0.01  # lambda of Eq. 5; 0.001 for FETCH
@@ -234,8 +240,13 @@ class TrainConfig:
     # ANT REACH: the initial-state noise also on the goal marker's free joint (its height and
     # orientation), as the authors' code adds it to every entry of qpos; the paper: joint angles only
     marker_noise: bool = False
+    # NAVIGATION: the agent drawn over the goal in the goal-reached state (no goal visible there), as
+    # MiniGrid's FullyObsWrapper in the authors' code; demonstrations re-encoded the same way at load
+    agent_over_goal: bool = False
     seed: int = 0  # of the networks, the sampling and the training environments
-    total_steps: int = 2_000_000  # environment steps
+    # environment steps, at most: a run takes whole rollouts (num_envs x num_steps; SQIL, GoalGAIL, DDPG + HER:
+    # num_envs), floor(total_steps / rollout) of them, and says so where that is fewer (training.budget_steps)
+    total_steps: int = 2_000_000
     # PPO's learning rate decays linearly to 0 over this many steps (0 = over total_steps). The
     # paper's runs are 5M steps long (authors' code: --num-env-steps 5e6), so a shorter run here is
     # the first part of the paper's run: at 2M steps its learning rate is still 60%.
@@ -347,7 +358,8 @@ class TrainConfig:
         layout = {} if self.state_layout == "paper" else {"state_layout": self.state_layout}
         unhealthy = {"terminate_unhealthy": True} if self.terminate_unhealthy and not evaluation else {}
         marker = {"marker_noise": True} if self.marker_noise else {}
-        return {"max_steps": max_steps, **knob, **layout, **unhealthy, **marker}
+        drawn = {"agent_over_goal": True} if self.agent_over_goal else {}
+        return {"max_steps": max_steps, **knob, **layout, **unhealthy, **marker, **drawn}
 
     def demos_path(self) -> Path:
         if self.demos:
@@ -379,8 +391,17 @@ class TrainConfig:
         if self.terminate_unhealthy and not spec.ends_unhealthy:
             tasks = [name for name, task in TASKS.items() if task.ends_unhealthy]
             raise ValueError(f"terminate_unhealthy is for {tasks} only; {self.task}'s episodes have no unhealthy end")
+        if self.agent_over_goal and (self.task != "navigation" or self.method == "bfs-oracle"):
+            raise ValueError(
+                f"agent_over_goal is for NAVIGATION's learned rewards only (its grid encoding); got {self.task} "
+                f"with {self.method}"
+            )
         if self.marker_noise and self.task != "ant_reach":
             raise ValueError(f"marker_noise is for ANT REACH only (its goal marker); {self.task} has none")
+        if self.proximity.with_success and (self.proximity.action_input or self.proximity.loss != "regression"):
+            raise ValueError(
+                "proximity.with_success labels agent states for Eq. 2's regression: not with action_input or ranking"
+            )
         if self.proximity.action_input and self.proximity.agent_data != "acted":
             raise ValueError(
                 "proximity.action_input needs proximity.agent_data='acted' (the actions of the states acted in)"
@@ -448,6 +469,7 @@ REAL_RANGES: dict[str, tuple[float, float | None, str]] = {
     "ppo.entropy_coef": (0, None, "[)"),
     "ppo.max_grad_norm": (0, None, "()"),
     "proximity.lr": (0, None, "()"),
+    "proximity.online_lr": (0, None, "[)"),
     "proximity.delta": (0, 1, "(]"),
     "proximity.uncertainty_coef": (0, None, "[)"),
     "proximity.step_penalty": (0, None, "[)"),

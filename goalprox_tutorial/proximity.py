@@ -32,7 +32,14 @@ from torch import nn
 from goalprox_tutorial.config import PROXIMITY_HEADS, ProximityConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.networks import EnsembleNetwork, in_chunks, with_actions
-from goalprox_tutorial.rollouts import FinishedEpisodes, RewardSource, Rollout, StateBuffer, evaluate_states
+from goalprox_tutorial.rollouts import (
+    FinishedEpisodes,
+    RewardSource,
+    RingBuffer,
+    Rollout,
+    StateBuffer,
+    evaluate_states,
+)
 
 
 def proximity_labels(length: int, delta: float = 0.95, kind: str = "exp", horizon: int | None = None) -> np.ndarray:
@@ -223,7 +230,11 @@ class GoalProximityReward(RewardSource):
         )
         self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.lr, fused=True)
         self.agent_buffer = StateBuffer(config.agent_buffer_size)
-        self.episodes = FinishedEpisodes() if config.agent_data == "episodes" else None
+        whole_episodes = config.agent_data == "episodes" or config.with_success
+        self.episodes = FinishedEpisodes() if whole_episodes else None
+        # with_success: the agent's successful episodes' states and their labels, as the expert's
+        self.successes = RingBuffer(config.agent_buffer_size) if config.with_success else None
+        self.horizon = horizon
 
     def pretrain(self) -> dict[str, float]:
         """Eq. 1 for ``config.pretrain_epochs`` epochs over the expert states (none: the ablation); with
@@ -241,6 +252,9 @@ class GoalProximityReward(RewardSource):
             self.config.batch_size,
             self.generator,
         )
+        if self.config.online_lr:  # Eq. 2 at its own learning rate, with the same Adam moments
+            for group in self.optimizer.param_groups:
+                group["lr"] = self.config.online_lr
         steps_per_epoch = -(-len(self.expert_states) // self.config.batch_size)
         return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
 
@@ -321,7 +335,9 @@ class GoalProximityReward(RewardSource):
         if not self.config.online_update:  # the ablation: the offline function is never updated
             return {}
         kept = rollout.for_reward_learning(self.cut_agent_at_goal)
-        if self.episodes is not None:
+        if self.successes is not None:
+            self._add_episodes_by_outcome(rollout, kept)
+        elif self.episodes is not None:
             self.agent_buffer.add(self.episodes.add(rollout, kept))  # whole finished episodes
         else:
             self.agent_buffer.add(self._inputs(rollout)[0][kept])  # (K, *input), time-major
@@ -329,22 +345,21 @@ class GoalProximityReward(RewardSource):
         replace = self.config.agent_sample_replacement
         if self.agent_buffer.size < (1 if replace else count):
             return {}
-        expert_idx = torch.randint(len(self.expert_states), (count,), generator=self.generator)
+        expert_inputs, expert_labels = self._expert_side(count)
         agent_states = self.agent_buffer.sample(count, self.generator, replace)
         ranking = self.config.loss == "ranking"
         if ranking:  # Eq. 6 online: as many expert pairs, each ranked within, and expert above agent
             pair_idx = self.pair_starts[torch.randint(len(self.pair_starts), (count,), generator=self.generator)]
         losses, expert_means, agent_means = [], [], []
         for start in range(0, count, batch):
-            e = expert_idx[start : start + batch]
-            expert_pred = self.ensemble(self.expert_states[e]).float()
+            expert_pred = self.ensemble(expert_inputs[start : start + batch]).float()
             agent_pred = self.ensemble(agent_states[start : start + batch]).float()
             if ranking:
                 i = pair_idx[start : start + batch]
                 earlier, later = self.ensemble(self.expert_states[i]).float(), self.ensemble(self.expert_states[i + 1])
                 loss = ranking_loss(earlier, later.float(), expert_pred, agent_pred)
             else:
-                loss = online_loss(expert_pred, self.expert_labels[e], agent_pred)
+                loss = online_loss(expert_pred, expert_labels[start : start + batch], agent_pred)
             self._step(loss)
             losses.append(loss.item())
             expert_means.append(expert_pred.mean().item())
@@ -354,6 +369,40 @@ class GoalProximityReward(RewardSource):
             "proximity/expert_prediction": float(np.mean(expert_means)),
             "proximity/agent_prediction": float(np.mean(agent_means)),
         }
+
+    def _expert_side(self, count: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Eq. 2's ``count`` expert-side inputs (count, *input) and labels (count,): demonstration
+        states, and with ``with_success`` up to half of them the agent's successful episodes' states,
+        as the authors' code mixes them (all of those while it holds fewer than half)."""
+        total = len(self.expert_states)
+        if self.config.expert_sample_replacement:
+            index = torch.randint(total, (count,), generator=self.generator)
+        else:
+            index = torch.randperm(total, generator=self.generator)[:count]
+        states, labels = self.expert_states[index], self.expert_labels[index]
+        if self.successes is None or self.successes.size == 0:
+            return states, labels
+        taken = min(count // 2, self.successes.size)
+        agent = self.successes.sample(taken, self.generator, replace=False)
+        order = torch.randperm(count, generator=self.generator)  # the two kinds shuffled together
+        return (
+            torch.cat([states[: count - taken], agent["states"]])[order],
+            torch.cat([labels[: count - taken], agent["labels"]])[order],
+        )
+
+    def _add_episodes_by_outcome(self, rollout: Rollout, kept: torch.Tensor) -> None:
+        """``with_success``: each episode that ended in ``rollout`` goes, whole, to the successes with
+        the expert's labels delta^(T - t) if it succeeded, else to the agent buffer (labelled 0),
+        its final state s_T only with ``agent_data="episodes"``."""
+        config = self.config
+        for states, success, with_final in self.episodes.finished(rollout, kept):
+            if success and with_final:
+                labels = proximity_labels(len(states) - 1, config.delta, config.label_kind, self.horizon)
+                self.successes.add(states=states, labels=torch.as_tensor(labels))
+            elif config.agent_data == "episodes" or not with_final:
+                self.agent_buffer.add(states)
+            else:
+                self.agent_buffer.add(states[:-1])  # the states it acted in
 
     def state_dict(self) -> dict[str, Any]:
         return {"ensemble": self.ensemble.state_dict()}

@@ -259,10 +259,12 @@ class FinishedEpisodes:
 
     def __init__(self) -> None:
         self.pending: dict[int, list[torch.Tensor]] = {}  # env -> state chunks of its running episode
+        self.pending_success: dict[int, bool] = {}  # env -> whether its running episode has succeeded
 
-    def add(self, rollout: Rollout, kept: torch.Tensor) -> torch.Tensor:
-        """The states (K, *state) of the episodes that ended in ``rollout``, episode by episode;
-        states outside ``kept`` (T, N) are left out (and a final state whose last step is)."""
+    def finished(self, rollout: Rollout, kept: torch.Tensor) -> list[tuple[torch.Tensor, bool, bool]]:
+        """The episodes that ended in ``rollout``, each as (states (L, *state), success, with_final):
+        its states in ``kept`` (T, N), then its final state s_T if the last step is kept
+        (``with_final``); ``success``: the task's success at any step of the episode."""
         finals = {(int(t), int(n)): k for k, (t, n) in enumerate(rollout.final_index.tolist())}
         steps, envs = rollout.dones.shape
         released = []
@@ -271,10 +273,18 @@ class FinishedEpisodes:
             for t in torch.nonzero(rollout.dones[:, n]).flatten().tolist():
                 chunk = rollout.states[start : t + 1, n][kept[start : t + 1, n]]
                 final = rollout.final_states[finals[(t, n)]][None] if kept[t, n] else chunk[:0]
-                released += [*self.pending.pop(n, []), chunk, final]
+                success = self.pending_success.pop(n, False) or bool(rollout.success[start : t + 1, n].any())
+                released.append((torch.cat([*self.pending.pop(n, []), chunk, final]), success, bool(kept[t, n])))
                 start = t + 1
             if start < steps:
                 self.pending.setdefault(n, []).append(rollout.states[start:, n][kept[start:, n]])
+                self.pending_success[n] = self.pending_success.get(n, False) or bool(rollout.success[start:, n].any())
+        return released
+
+    def add(self, rollout: Rollout, kept: torch.Tensor) -> torch.Tensor:
+        """The states (K, *state) of the episodes that ended in ``rollout``, episode by episode;
+        states outside ``kept`` (T, N) are left out (and a final state whose last step is)."""
+        released = [states for states, _, _ in self.finished(rollout, kept)]
         if not released:
             return rollout.states[:0, 0]
         return torch.cat(released)

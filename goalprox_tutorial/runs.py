@@ -14,7 +14,7 @@ import io
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -25,7 +25,7 @@ from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations, load_demos
 from goalprox_tutorial.evaluation import FetchPickProbe, Policy, check_seeds_apart, goal_completion
 from goalprox_tutorial.rollouts import RewardSource
-from goalprox_tutorial.tasks import get_task
+from goalprox_tutorial.tasks import get_task, navigation
 from goalprox_tutorial.tasks.fetch import physics
 
 CHECKPOINT_FILE = "checkpoint.pt"
@@ -220,6 +220,10 @@ def load_training_demos(config: TrainConfig) -> Demonstrations:
             f"{config.demos_path()} holds demonstrations in the {layout!r} state layout, "
             f"expected {config.state_layout!r}"
         )
+    if config.agent_over_goal and not demos.metadata["params"].get("agent_over_goal", False):
+        drawn = [navigation.draw_agent_over_goal(o) for o in demos.observations]
+        params = {**demos.metadata["params"], "agent_over_goal": True}
+        demos = replace(demos, observations=drawn, metadata={**demos.metadata, "params": params})
     return demos
 
 

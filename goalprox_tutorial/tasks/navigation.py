@@ -9,7 +9,9 @@ the 256 room cells (or from a fixed subset of them, see *coverage* below).
 
 State: a ``uint8`` array of shape ``(19, 19, 4)``, one-hot per cell over
 ``(wall, empty, agent, goal)``. When the agent stands on the goal (the final state of a successful
-episode) that cell has both the agent and the goal channel set, so the goal stays visible.
+episode) that cell has both the agent and the goal channel set, so the goal stays visible. With
+``agent_over_goal=True`` the agent is drawn over the goal instead, as MiniGrid's ``FullyObsWrapper``
+in the authors' code: that cell is (0, 0, 1, 0) and no goal is visible in the goal-reached state.
 
 Actions: ``0`` right (+column), ``1`` down (+row), ``2`` left, ``3`` up. Walking into a wall
 leaves the agent where it is. Success (reaching the goal) terminates the episode with reward 1;
@@ -130,8 +132,9 @@ def walls_from_doors(doors: np.ndarray) -> np.ndarray:
     return walls
 
 
-def render_states(walls: np.ndarray, agent: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """One-hot states (N, 19, 19, 4) uint8 from walls (N, 19, 19), agent (N, 2) and goal (N, 2)."""
+def render_states(walls: np.ndarray, agent: np.ndarray, goal: np.ndarray, agent_over_goal: bool = False) -> np.ndarray:
+    """One-hot states (N, 19, 19, 4) uint8 from walls (N, 19, 19), agent (N, 2) and goal (N, 2);
+    ``agent_over_goal``: an agent on its goal hides it (the goal channel cleared there)."""
     n = len(walls)
     states = np.zeros((n, GRID_SIZE, GRID_SIZE, NUM_CHANNELS), dtype=np.uint8)
     states[..., WALL] = walls
@@ -140,7 +143,17 @@ def render_states(walls: np.ndarray, agent: np.ndarray, goal: np.ndarray) -> np.
     states[rows, goal[:, 0], goal[:, 1]] = (0, 0, 0, 1)
     states[rows, agent[:, 0], agent[:, 1], EMPTY] = 0
     states[rows, agent[:, 0], agent[:, 1], AGENT] = 1
+    if agent_over_goal:
+        states[rows, agent[:, 0], agent[:, 1], GOAL] = 0
     return states
+
+
+def draw_agent_over_goal(states: np.ndarray) -> np.ndarray:
+    """States (..., 19, 19, 4) re-encoded with ``agent_over_goal``: the goal channel cleared where the
+    agent stands (only goal-reached states change). For demonstrations collected without it."""
+    converted = states.copy()
+    converted[..., GOAL] &= 1 - states[..., AGENT]
+    return converted
 
 
 def move_agents(walls: np.ndarray, agent: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -156,7 +169,8 @@ def first_invalid_state(states: np.ndarray, final: np.ndarray) -> tuple[int, str
     states that end a trajectory: only there may one cell hold both the agent and the goal.
 
     Every channel is 0 or 1; every cell is exactly one of wall, empty, agent, goal (or agent and
-    goal together in a final state); each state has exactly one agent cell and one goal cell.
+    goal together in a final state); each state has exactly one agent cell and one goal cell, except
+    that a final state drawn with ``agent_over_goal`` has none (the agent hides it).
     A few array operations over all states; a Python look at the one state it reports.
     """
     binary = ((states == 0) | (states == 1)).all(axis=(1, 2, 3))
@@ -165,7 +179,8 @@ def first_invalid_state(states: np.ndarray, final: np.ndarray) -> tuple[int, str
     cells_ok = ((sums == 1) | (agent_and_goal & final[:, None, None])).all(axis=(1, 2))
     agents = (states[..., AGENT] == 1).sum(axis=(1, 2))
     goals = (states[..., GOAL] == 1).sum(axis=(1, 2))
-    valid = binary & cells_ok & (agents == 1) & (goals == 1)
+    hidden_goal = final & (goals == 0)  # agent_over_goal's goal-reached state
+    valid = binary & cells_ok & (agents == 1) & ((goals == 1) | hidden_goal)
     if valid.all():
         return None
     i = int(np.argmin(valid))
@@ -183,7 +198,8 @@ def first_invalid_state(states: np.ndarray, final: np.ndarray) -> tuple[int, str
             f"expected exactly one of them set{together}"
         )
     name, count = ("agent", agents[i]) if agents[i] != 1 else ("goal", goals[i])
-    return i, f"{count} {name} cells, expected exactly 1"
+    hidden = " (or 0 in a final state drawn with agent_over_goal)" if name == "goal" else ""
+    return i, f"{count} {name} cells, expected exactly 1{hidden}"
 
 
 def states_to_rgb(states: np.ndarray) -> np.ndarray:
@@ -219,17 +235,22 @@ class NavigationVecEnv(BatchedTaskEnv):
         max_steps: int = DEFAULT_MAX_STEPS,
         seed: int | None = None,
         autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP,
+        agent_over_goal: bool = False,
     ) -> None:
         super().__init__(num_envs, max_steps, _observation_space(), gym.spaces.Discrete(NUM_ACTIONS), autoreset_mode)
         self.coverage = validate_coverage(coverage)
         self.allowed_cells = coverage_cells(self.coverage)
+        if not isinstance(agent_over_goal, bool):
+            raise ValueError(f"agent_over_goal must be True or False, got {agent_over_goal!r}")
+        self.agent_over_goal = agent_over_goal
         if seed is not None:
             self.reset(seed=seed)
 
     @property
     def params(self) -> dict[str, Any]:
         """The parameters that define this task, as stored with demonstrations."""
-        return {"coverage": self.coverage, "max_steps": self.max_steps, "coverage_seed": COVERAGE_SEED}
+        drawn = {"agent_over_goal": True} if self.agent_over_goal else {}
+        return {"coverage": self.coverage, "max_steps": self.max_steps, "coverage_seed": COVERAGE_SEED, **drawn}
 
     def _allocate(self) -> None:
         self.walls = np.zeros((self.num_envs, GRID_SIZE, GRID_SIZE), dtype=bool)
@@ -244,10 +265,10 @@ class NavigationVecEnv(BatchedTaskEnv):
 
     def observe(self) -> np.ndarray:
         """The one-hot states (num_envs, 19, 19, 4)."""
-        return render_states(self.walls, self.agent, self.goal)
+        return render_states(self.walls, self.agent, self.goal, self.agent_over_goal)
 
     def _observe_copies(self, which: np.ndarray) -> np.ndarray:
-        return render_states(self.walls[which], self.agent[which], self.goal[which])
+        return render_states(self.walls[which], self.agent[which], self.goal[which], self.agent_over_goal)
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         """Move every agent by ``actions`` (num_envs,) in 0..3; reaching the goal ends the episode."""
@@ -270,8 +291,11 @@ class NavigationEnv(SingleTaskEnv):
         coverage: float = 1.0,
         max_steps: int = DEFAULT_MAX_STEPS,
         render_mode: str | None = None,
+        agent_over_goal: bool = False,
     ) -> None:
-        batch = NavigationVecEnv(1, coverage, max_steps, autoreset_mode=AutoresetMode.DISABLED)
+        batch = NavigationVecEnv(
+            1, coverage, max_steps, autoreset_mode=AutoresetMode.DISABLED, agent_over_goal=agent_over_goal
+        )
         super().__init__(batch, render_mode)
 
     def state(self) -> np.ndarray:
