@@ -20,7 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from goalprox_tutorial.config import METHODS, SECTIONS, TrainConfig, setting_name  # noqa: F401 (re-exported)
+from goalprox_tutorial.config import (  # noqa: F401 (re-exported)
+    METHODS,
+    SECTIONS,
+    PolicyConfig,
+    TrainConfig,
+    setting_name,
+)
 from goalprox_tutorial.tasks import get_task
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
@@ -274,13 +280,30 @@ def recorded_settings(saved: dict[str, Any]) -> dict[str, Any]:
     return flat
 
 
+def config_differences(a: TrainConfig, b: TrainConfig) -> dict[str, tuple[Any, Any]]:
+    """The settings in which ``a`` and ``b`` differ, by dotted name (``"policy.obs_stats_update"``):
+    (a's value, b's value); empty where they are the same configuration. The notebooks name these
+    when a committed run they load is not a run of today's configuration."""
+
+    def flat(config: TrainConfig) -> dict[str, Any]:
+        values: dict[str, Any] = {}
+        for name, value in config.to_dict().items():
+            values.update({f"{name}.{k}": v for k, v in value.items()} if name in SECTIONS else {name: value})
+        return values
+
+    first, second = flat(a), flat(b)
+    return {name: (first[name], second[name]) for name in first if first[name] != second[name]}
+
+
 def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     """The ``TrainConfig`` of a run's ``config.json`` (``recorded_settings``). Names TrainConfig
     lacks are left out; a setting the file does not record takes TrainConfig's default, which need
     not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M), except
     ``policy.obs_stats_update``: a file without it reads as "after_update" (the order of commits
-    74f049e..3dfc5af), ``proximity.step_penalty``: without it, 0 (as every run before it had), and
-    ANT REACH's ``marker_noise``: without it, True (the noise was on the goal marker too)."""
+    74f049e..3dfc5af) where its ``policy.normalize_obs`` is on, and as the default where it is off
+    (no statistics, so the order cannot matter: the migration invents no difference),
+    ``proximity.step_penalty``: without it, 0 (as every run before it had), and ANT REACH's
+    ``marker_noise``: without it, True (the noise was on the goal marker too)."""
     values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
     values.update({name: {} for name in SECTIONS})
     run_fields = {f.name for f in dataclasses.fields(TrainConfig)} - set(SECTIONS)
@@ -291,8 +314,10 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
         elif not section and key in run_fields:
             values[key] = value
     # a file from before policy.obs_stats_update (commit 3dfc5af) ran the statistics' update after PPO's
-    # (from commit 74f049e; earlier files cannot be told apart)
-    values["policy"].setdefault("obs_stats_update", "after_update")
+    # (from commit 74f049e; earlier files cannot be told apart); without normalisation there are no
+    # statistics, the order means nothing, and the file reads as today's default
+    if values["policy"].get("normalize_obs", PolicyConfig.normalize_obs):
+        values["policy"].setdefault("obs_stats_update", "after_update")
     # a file from before proximity.step_penalty (HAND ROTATE's default since then) had none
     values["proximity"].setdefault("step_penalty", 0.0)
     # an ANT REACH file from before marker_noise had the noise on the goal marker too

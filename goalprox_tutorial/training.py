@@ -82,6 +82,44 @@ class ReturnNormalizer:
         return (rewards / torch.sqrt(self.rms.var.float() + 1e-8)).float()
 
 
+# --- the budget ---------------------------------------------------------------------------------
+
+
+def steps_at_a_time(config: TrainConfig) -> int:
+    """The environment steps a run of ``config`` takes at a time: a rollout (``num_envs x num_steps``)
+    for the PPO methods and BCO, one batched step (``num_envs``) for SQIL, GoalGAIL and DDPG + HER;
+    BC takes none (0)."""
+    if config.method == "bc":
+        return 0
+    if config.method in ("sqil", "goalgail", "ddpg-her"):
+        return config.num_envs
+    return config.num_envs * config.num_steps
+
+
+def budget_steps(config: TrainConfig) -> int:
+    """The environment steps a run of ``config`` takes: the whole rollouts (``steps_at_a_time``) that
+    fit in ``total_steps``, never more (``validate`` refuses a budget below one rollout). The
+    committed 2M-step runs: 488 rollouts of 4,096, 1,998,848 steps."""
+    unit = steps_at_a_time(config)
+    return config.total_steps // unit * unit if unit else 0
+
+
+def budget_note(config: TrainConfig) -> str | None:
+    """What ``train`` prints at the start of a run whose ``total_steps`` is not a whole number of
+    rollouts (the steps it takes instead); None where it is (and for BC)."""
+    unit, steps = steps_at_a_time(config), budget_steps(config)
+    if not unit or steps == config.total_steps:
+        return None
+    if config.method in ("sqil", "goalgail", "ddpg-her"):
+        what = f"batched steps of {unit:,} ({config.num_envs} envs)"
+    else:
+        what = f"rollouts of {unit:,} steps ({config.num_envs} envs x {config.num_steps} steps)"
+    return (
+        f"note: total_steps={config.total_steps:,} is not a whole number of {what}: the run takes "
+        f"{steps // unit:,} of them, {steps:,} steps (a run takes whole rollouts, never more than total_steps)"
+    )
+
+
 # --- the training loop ------------------------------------------------------------------------
 
 
@@ -199,9 +237,13 @@ def train(
       ``final.json`` (final goal completion, steps, wall-clock and provenance: ``command``,
       seed, commit, date, machine, versions) at the end.
 
+    The run takes whole rollouts, ``budget_steps(config)`` steps: floor(total_steps / rollout)
+    rollouts, never more than ``total_steps``; where that is fewer, it prints so first (``budget_note``).
     BC, BCO and SQIL do not use PPO: they go to their own trainers, which write the same files.
     """
     config.validate()
+    if note := budget_note(config):  # the budget in whole rollouts, said where it differs from total_steps
+        print(note, flush=True)
     if config.method not in PPO_METHODS:  # BC, BCO, SQIL, GoalGAIL
         if reward_source is not None:
             raise ValueError(f"{config.method} has no reward source to replace; use a PPO method")

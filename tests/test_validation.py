@@ -189,9 +189,45 @@ def test_every_committed_configuration_validates():
 
 def test_a_config_file_from_before_the_statistics_order_setting_reads_as_the_order_it_ran():
     saved = TrainConfig.for_task("maze2d").to_dict()
+    assert saved["policy"]["normalize_obs"]  # MAZE2D's, FETCH's states are normalised: the order mattered
     assert config_from_json(saved).policy.obs_stats_update == "before_update"
     del saved["policy"]["obs_stats_update"]  # commits 74f049e..3dfc5af updated them after PPO's update
     assert config_from_json(saved).policy.obs_stats_update == "after_update"
+
+
+def test_without_normalisation_a_file_without_the_statistics_order_reads_as_today_s_default():
+    """NAVIGATION's states are not normalised: there are no statistics, the order cannot matter, and
+    the migration invents no difference (notebooks 03 and 03b compare the committed runs with today's)."""
+    saved = TrainConfig.for_task("navigation").to_dict()
+    del saved["policy"]["obs_stats_update"]
+    assert config_from_json(saved) == TrainConfig.for_task("navigation")
+    saved["policy"]["normalize_obs"] = True  # with normalisation it reads as the order those runs had
+    assert config_from_json(saved).policy.obs_stats_update == "after_update"
+
+
+def test_a_budget_of_whole_rollouts_runs_as_asked_and_any_other_is_floored_and_said():
+    """The rule: a run takes floor(total_steps / rollout) whole rollouts, never more steps than asked
+    (the committed 2M-step runs: 488 x 4,096 = 1,998,848); train says so where that is fewer."""
+    from goalprox_tutorial.training import budget_note, budget_steps
+
+    whole = TrainConfig.for_task("navigation", total_steps=3 * 4096)
+    assert budget_steps(whole) == 3 * 4096 and budget_note(whole) is None
+    default = TrainConfig.for_task("navigation")
+    assert budget_steps(default) == 1_998_848
+    assert "the run takes 488 of them, 1,998,848 steps" in budget_note(default)
+    sqil = TrainConfig.for_task("navigation", method="sqil", num_envs=8, num_steps=16, total_steps=1001)
+    assert budget_steps(sqil) == 1000 and "batched steps of 8" in budget_note(sqil)  # SQIL steps 8 at a time
+    assert budget_steps(TrainConfig.for_task("navigation", method="bc")) == 0  # BC takes no environment steps
+
+
+def test_cli_train_of_a_budget_that_is_not_whole_rollouts_says_what_it_runs(tmp_path, capsys):
+    out = tmp_path / "run"
+    budget = ["--num-envs", "4", "--num-steps", "8", "--total-steps", "50"]  # rollouts of 32 steps
+    small = ["--eval-episodes", "2", *STRIDED_FLAGS, "--torch-threads", "1", "--quiet", "--out", str(out)]
+    cli.main(["train", "--method", "bfs-oracle", *budget, *small])
+    printed = capsys.readouterr().out
+    assert "total_steps=50 is not a whole number of rollouts of 32 steps (4 envs x 8 steps): the run takes 1" in printed
+    assert json.loads((out / "final.json").read_text())["env_steps"] == 32
 
 
 @pytest.mark.parametrize(
