@@ -34,7 +34,7 @@ from typing import Any
 
 from goalprox_tutorial.artifacts import atomic_write, provenance
 from goalprox_tutorial.checks import check_int
-from goalprox_tutorial.config import CHOICES, SECTIONS, field_help
+from goalprox_tutorial.config import CHOICES, SECTIONS, SEED_LIMIT, field_help
 from goalprox_tutorial.demos import TRAINED_EXPERTS, collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
 from goalprox_tutorial.experts import GAIT_FILE, HAND_CHECK_SEED, evaluate_hand_gaits, search_hand_gait
@@ -295,8 +295,8 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument(
         "--coverage",
         type=float,
-        default=1.0,
-        help="NAVIGATION, MAZE2D: fraction of start/goal cells the demonstrations may use, in (0, 1]",
+        default=None,
+        help="NAVIGATION, MAZE2D: fraction of start/goal cells the demonstrations may use, in (0, 1] (default: 1)",
     )
     demos.add_argument(
         "--noise",
@@ -312,7 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="FETCH: the paper's state (default) or the authors' code's (train --state-layout authors reads these)",
     )
-    demos.add_argument("--seed", type=int, default=0)
+    demos.add_argument(
+        "--seed", type=int, default=0, help=f"of the first episode, in [0, {SEED_LIMIT}) as train's (default: 0)"
+    )
     demos.add_argument("--max-steps", type=int, default=None, help="episode length (task default)")
     demos.add_argument("--out", required=True, help="directory to write demos.npz and metadata.json")
     demos.set_defaults(run=_demos)

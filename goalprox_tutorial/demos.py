@@ -38,7 +38,7 @@ from gymnasium.vector import AutoresetMode
 
 from goalprox_tutorial.artifacts import atomic_write, versions
 from goalprox_tutorial.checks import check_int
-from goalprox_tutorial.config import PACKAGE_ROOT
+from goalprox_tutorial.config import PACKAGE_ROOT, SEED_LIMIT
 from goalprox_tutorial.experts import (
     bfs_expert_actions,
     fetch_pick_expert_actions,
@@ -46,7 +46,7 @@ from goalprox_tutorial.experts import (
     maze_expert_actions,
     shortest_distances,
 )
-from goalprox_tutorial.tasks import fetch, get_task, make_env
+from goalprox_tutorial.tasks import check_knob, fetch, get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
 ANT_EXPERT = PACKAGE_ROOT / "data" / "experts" / "ant_reach"  # a finished task-reward run (README: the experts)
@@ -186,7 +186,7 @@ def collect_demos(
     task: str,
     num_demos: int,
     seed: int,
-    coverage: float = 1.0,
+    coverage: float | None = None,
     max_steps: int | None = None,
     noise: float | None = None,
     expert: Callable[[Any, int], Expert] | None = None,
@@ -194,8 +194,10 @@ def collect_demos(
     report: Callable[[int, int], None] | None = None,
 ) -> Demonstrations:
     """Collect ``num_demos`` successful expert demonstrations of ``task`` at ``coverage``
-    (NAVIGATION, MAZE2D) or ``noise`` (FETCH, ANT REACH; default the task's ``demo_setting``,
-    the paper's: FETCH 1, ANT REACH 0).
+    (NAVIGATION, MAZE2D; default 1) or ``noise`` (FETCH, ANT REACH, HAND ROTATE; default the task's
+    ``demo_setting``, the paper's: FETCH 1, ANT REACH 0). The other family's knob, a knob value the
+    task refuses and a ``seed`` outside ``[0, config.SEED_LIMIT)`` (``train``'s range) are refused,
+    each with a one-line ``ValueError``.
 
     Episodes are the first episode of environment seeds ``seed, seed + 1, ...``, played
     ``num_demos`` at a time in one batched environment; only episodes that reach the goal are
@@ -210,12 +212,13 @@ def collect_demos(
     """
     spec = get_task(task)
     check_int("num_demos", num_demos, 1)
-    check_int("seed", seed, 0)
+    check_int("seed", seed, 0, SEED_LIMIT)
     max_steps = spec.default_max_steps if max_steps is None else max_steps
     check_int("max_steps", max_steps, 1)
-    knob = (
-        {"coverage": coverage} if spec.knob == "coverage" else {"noise": spec.demo_setting if noise is None else noise}
-    )
+    given = {name: value for name, value in (("coverage", coverage), ("noise", noise)) if value is not None}
+    check_knob(spec, given)  # the other family's knob, or a value the task refuses
+    default = 1.0 if spec.knob == "coverage" else spec.demo_setting
+    knob = {spec.knob: given.get(spec.knob, default)}
     layout = {} if state_layout is None else {"state_layout": state_layout}
     spec.layout_for(layout)  # a clear error for a layout the task does not have
     env = make_env(
@@ -362,6 +365,7 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
     missing = [key for key in _REQUIRED_METADATA if key not in metadata]
     if missing:
         raise DemoFileError(f"{directory / METADATA_FILE} lacks {missing}")
+    _check_metadata_types(directory / METADATA_FILE, metadata)
     if task is not None and metadata["task"] != task:
         raise DemoFileError(f"{directory} holds demonstrations for task {metadata['task']!r}, expected {task!r}")
     try:
@@ -401,7 +405,10 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
             f"{directory}: states of shape {observations.shape[1:]}, expected {expected_shape} "
             f"for task {metadata['task']!r}"
         )
-    layout = spec.layout_for(metadata["params"])  # FETCH: the paper's or the authors' (its params say which)
+    try:  # FETCH: the paper's or the authors' (its params say which)
+        layout = spec.layout_for(metadata["params"])
+    except ValueError as error:
+        raise DemoFileError(f"{directory}: params: {error}") from None
     if "state_layout" in metadata and list(metadata["state_layout"]) != list(layout):
         raise DemoFileError(f"{directory}: states laid out as {metadata['state_layout']}, expected {list(layout)}")
     _check_lengths(directory, lengths, metadata)
@@ -414,6 +421,32 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
     if "actions" in arrays:
         actions = np.split(arrays["actions"], np.cumsum(lengths)[:-1])
     return Demonstrations(np.split(observations, splits), actions, metadata)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+# the metadata entries load_demos reads: (check, what save_demos writes there); metadata_sha256 of any other
+# value is a mismatch (the hash check)
+_METADATA_TYPES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "task": (lambda v: isinstance(v, str), "a task name (a string)"),
+    "params": (lambda v: isinstance(v, dict), "an object of environment parameters"),
+    "state_shape": (lambda v: isinstance(v, list) and all(_is_int(n) for n in v), "a list of integers"),
+    "num_demos": (_is_int, "an integer"),
+    "num_transitions": (_is_int, "an integer"),
+    "sha256": (lambda v: isinstance(v, str), "a hex string"),
+    "has_actions": (lambda v: isinstance(v, bool), "true or false"),
+    "state_layout": (lambda v: isinstance(v, list) and all(isinstance(n, str) for n in v), "a list of names"),
+}
+
+
+def _check_metadata_types(path: Path, metadata: dict[str, Any]) -> None:
+    """Each entry of ``_METADATA_TYPES`` that ``metadata`` holds is of its type: a ``DemoFileError``
+    naming the entry otherwise (not a TypeError from deep inside the checks)."""
+    for name, (valid, expected) in _METADATA_TYPES.items():
+        if name in metadata and not valid(metadata[name]):
+            raise DemoFileError(f"{path}: {name} must be {expected}, got {json.dumps(metadata[name])}")
 
 
 def _position(lengths: np.ndarray, index: int, states: bool) -> str:

@@ -185,12 +185,50 @@ def test_a_bad_action_is_refused_in_one_line(task, kind, actions, error, fragmen
         (lambda: make_single_env("fetch_pick", max_steps=0), "max_steps must be an integer >= 1, got 0"),
         (lambda: make_env("navigation", num_envs=2, seed=-4), "2**64 - 2] (copy i of 2 is seeded seed + i), got -4"),
         (lambda: collect_demos("navigation", num_demos=2.5, seed=0), "num_demos must be an integer >= 1, got 2.5"),
-        (lambda: collect_demos("navigation", num_demos=2, seed=-1), "seed must be an integer >= 0, got -1"),
+        (lambda: collect_demos("navigation", num_demos=2, seed=-1), "seed must be an integer in [0, 214748), got -1"),
         (lambda: collect_demos("navigation", num_demos=2, seed=0, max_steps=1.5), "max_steps must be an integer >= 1"),
+        # a knob's value, and the other task family's knob, at every entry point (as TrainConfig.validate)
+        (lambda: make_env("fetch_push", noise=INF), "noise must be a finite positive factor"),
+        (lambda: make_single_env("fetch_push", noise=INF), "noise must be a finite positive factor"),
+        (lambda: make_env("ant_reach", noise=INF), "noise must be >= 0 and finite"),
+        (lambda: make_single_env("hand_rotate", noise=INF), "noise must be >= 0 and finite"),
+        (lambda: make_env("navigation", noise=-5), "navigation has no noise knob (its knob is coverage"),
+        (lambda: make_single_env("maze2d", noise=1.0), "maze2d has no noise knob (its knob is coverage"),
+        (lambda: make_env("fetch_pick", coverage=0.5), "fetch_pick has no coverage knob (its knob is noise"),
+        (lambda: make_env("navigation", coverage=INF), "coverage must be in (0, 1], got inf"),
+        (lambda: collect_demos("navigation", num_demos=2, seed=0, noise=-5), "navigation has no noise knob"),
+        (lambda: collect_demos("fetch_push", num_demos=2, seed=0, coverage=0.5), "fetch_push has no coverage knob"),
+        (lambda: collect_demos("fetch_push", num_demos=2, seed=0, noise=INF), "noise must be a finite positive"),
+        (lambda: collect_demos("maze2d", num_demos=2, seed=0, coverage=NAN), "coverage must be in (0, 1], got nan"),
+        # train's seed range: a run resets its environments with seed * 10_000
+        (lambda: collect_demos("navigation", num_demos=2, seed=2**63), "seed must be an integer in [0, 214748)"),
+        (lambda: collect_demos("navigation", num_demos=2, seed=2**31 // 10_000), "seed must be an integer in [0"),
     ],
 )
 def test_a_bad_environment_or_collection_setting_is_refused_in_one_line(make, fragment):
     raises_one_line(ValueError, fragment, make)
+
+
+@pytest.mark.parametrize(
+    "flags, fragment",
+    [
+        (["--task", "navigation", "--noise", "5"], "navigation has no noise knob (its knob is coverage"),
+        (["--task", "fetch_push", "--coverage", "0.5"], "fetch_push has no coverage knob (its knob is noise"),
+        (["--task", "fetch_push", "--noise", "inf"], "noise must be a finite positive factor"),
+        (
+            ["--task", "navigation", "--seed", str(2**63)],
+            "seed must be an integer in [0, 214748), got 9223372036854775808",
+        ),
+    ],
+)
+def test_the_demos_command_refuses_a_bad_knob_or_seed_in_one_line(tmp_path, flags, fragment):
+    from goalprox_tutorial import __main__ as cli
+
+    out = tmp_path / "demos"
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["demos", *flags, "--num-demos", "2", "--out", str(out)])
+    assert exit_.value.code.startswith("error: ") and fragment in exit_.value.code and "\n" not in exit_.value.code
+    assert not out.exists()  # refused before anything was written
 
 
 def test_a_refused_input_changes_nothing():
@@ -434,6 +472,14 @@ DEMO_CASES = [
     (MAZE, _replace("actions", lambda x: x.astype(np.int64)), "actions must be floats for task 'maze2d', got int64"),
     (MAZE, _replace("observations", lambda x: x > 0), "states must be numbers, got dtype bool"),
     (PUSH, _set("observations", (5, 15), NAN), "trajectory 0, state 5 is not finite (NaN or inf)"),
+    # entries of the wrong type: a DemoFileError naming the entry, not a TypeError from inside the checks
+    (NAV, _meta(task=["x"]), 'metadata.json: task must be a task name (a string), got ["x"]'),
+    (NAV, _meta(params=[1]), "metadata.json: params must be an object of environment parameters, got [1]"),
+    (NAV, _meta(state_shape=19), "metadata.json: state_shape must be a list of integers, got 19"),
+    (NAV, _meta(num_demos="250"), 'metadata.json: num_demos must be an integer, got "250"'),
+    (NAV, _meta(has_actions="yes"), 'metadata.json: has_actions must be true or false, got "yes"'),
+    (NAV, _meta(state_layout="wall"), 'metadata.json: state_layout must be a list of names, got "wall"'),
+    (PUSH, lambda a, m: m["params"].update(state_layout=["x"]), "params: fetch_push has no state_layout ['x']"),
 ]
 
 

@@ -58,7 +58,7 @@ class TaskSpec:
         name = params.get("state_layout")
         if name is None:
             return self.state_layout
-        if not self.state_layouts or name not in self.state_layouts:
+        if not self.state_layouts or not isinstance(name, str) or name not in self.state_layouts:
             raise ValueError(
                 f"{self.name} has no state_layout {name!r}; expected one of {list(self.state_layouts or {})}"
             )
@@ -167,16 +167,36 @@ def get_task(name: str) -> TaskSpec:
         raise ValueError(f"unknown task {name!r}; expected one of {sorted(TASKS)}") from None
 
 
+def check_knob(spec: TaskSpec, params: dict[str, Any]) -> None:
+    """Raise a one-line ``ValueError`` if ``params`` hold the other task family's knob (``noise`` for
+    NAVIGATION, ``coverage`` for FETCH) or a value of the task's own knob it refuses (``check_setting``:
+    out of range, NaN or infinite)."""
+    other = "noise" if spec.knob == "coverage" else "coverage"
+    if other in params:
+        raise ValueError(
+            f"{spec.name} has no {other} knob (its knob is {spec.knob}, the paper's values {spec.settings}); "
+            f"got {other}={params[other]!r}"
+        )
+    if spec.knob in params:
+        spec.check_setting(params[spec.knob])
+
+
 def make_env(name: str, num_envs: int = 1, seed: int | None = None, **params: Any) -> VectorEnv:
     """A batched environment of task ``name`` with ``num_envs`` copies.
 
     ``params`` are the task's own (``max_steps``; ``coverage`` for NAVIGATION and MAZE2D,
     ``noise`` for FETCH, ANT REACH and HAND ROTATE; FETCH's ``state_layout``). With ``seed`` the copies are seeded
-    ``seed, seed + 1, ...`` and already reset.
+    ``seed, seed + 1, ...`` and already reset. The other family's knob, or a knob value the task
+    refuses (``TaskSpec.check_setting``), is a one-line ``ValueError`` (``check_knob``).
     """
-    return get_task(name).make_vec(num_envs=num_envs, seed=seed, **params)
+    spec = get_task(name)
+    check_knob(spec, params)
+    return spec.make_vec(num_envs=num_envs, seed=seed, **params)
 
 
 def make_single_env(name: str, **params: Any) -> gym.Env:
-    """One ``gymnasium.Env`` of task ``name`` (for ``check_env``, rendering, stepping by hand)."""
-    return get_task(name).make_single(**params)
+    """One ``gymnasium.Env`` of task ``name`` (for ``check_env``, rendering, stepping by hand); its
+    ``params`` are checked as ``make_env``'s."""
+    spec = get_task(name)
+    check_knob(spec, params)
+    return spec.make_single(**params)

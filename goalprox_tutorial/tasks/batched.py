@@ -30,6 +30,7 @@ without autoreset). Training uses it to cut agent trajectories at their first su
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any
 
@@ -200,10 +201,12 @@ class SingleTaskEnv(gym.Env):
 
 
 def checked_noise_level(noise: float, paper_levels: tuple[float, ...]) -> float:
-    """``noise`` as a float, or a one-line error if it is negative or not a number (ANT, HAND)."""
+    """``noise`` as a float, or a one-line error if it is negative, infinite or not a number (ANT, HAND)."""
     noise = float(noise)
     if not noise >= 0.0:  # also rejects NaN
         raise ValueError(f"noise must be >= 0 (the paper: {paper_levels}), got {noise}")
+    if not math.isfinite(noise):
+        raise ValueError(f"noise must be >= 0 and finite (the paper: {paper_levels}), got {noise}")
     return noise
 
 

@@ -33,6 +33,7 @@ seeded ``seed`` are N single environments seeded ``seed, seed + 1, ...``.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -131,10 +132,12 @@ def success_reward(next_states: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def validate_noise(noise: float) -> float:
-    """Return ``noise`` as a float, or raise if it is not positive."""
+    """Return ``noise`` as a float, or raise if it is not positive and finite."""
     noise = float(noise)
     if not noise > 0.0:  # also rejects NaN
         raise ValueError(f"noise must be a positive factor (the paper: {NOISE_FACTORS}), got {noise}")
+    if not math.isfinite(noise):  # infinite boxes: NaN positions
+        raise ValueError(f"noise must be a finite positive factor (the paper: {NOISE_FACTORS}), got {noise}")
     return noise
 
 
