@@ -24,7 +24,7 @@ from goalprox_tutorial.baselines.oracle import BFSOracleReward, TaskReward
 from goalprox_tutorial.baselines.sqil import train_sqil
 from goalprox_tutorial.config import DISCRIMINATOR_METHODS, PPO_METHODS, TrainConfig
 from goalprox_tutorial.demos import Demonstrations
-from goalprox_tutorial.proximity import GoalProximityReward
+from goalprox_tutorial.proximity_variants import make_goal_proximity
 from goalprox_tutorial.rollouts import RewardSource
 from goalprox_tutorial.runs import TrainResult
 from goalprox_tutorial.tasks import get_task
@@ -43,8 +43,13 @@ def make_reward_source(config: TrainConfig, demos: Demonstrations | None, genera
     discriminator, the bfs-oracle or the task's own reward (these two need no ``demos``)."""
     num_actions = get_task(config.task).num_actions
     if config.method == "goalprox":
-        return GoalProximityReward(
-            demos, config.proximity, generator, config.max_steps, num_actions, config.cut_agent_at_goal
+        return make_goal_proximity(
+            demos,
+            config.proximity,
+            generator,
+            config.max_steps,
+            num_actions=num_actions,
+            cut_agent_at_goal=config.cut_agent_at_goal,
         )
     if config.method == "bfs-oracle":
         return BFSOracleReward()

@@ -31,15 +31,8 @@ from torch import nn
 
 from goalprox_tutorial.config import PROXIMITY_HEADS, ProximityConfig
 from goalprox_tutorial.demos import Demonstrations
-from goalprox_tutorial.networks import EnsembleNetwork, in_chunks, with_actions
-from goalprox_tutorial.rollouts import (
-    FinishedEpisodes,
-    RewardSource,
-    RingBuffer,
-    Rollout,
-    StateBuffer,
-    evaluate_states,
-)
+from goalprox_tutorial.networks import EnsembleNetwork
+from goalprox_tutorial.rollouts import RewardSource, Rollout, StateBuffer, evaluate_states
 
 
 def proximity_labels(length: int, delta: float = 0.95, kind: str = "exp", horizon: int | None = None) -> np.ndarray:
@@ -191,18 +184,31 @@ def pretrain_offline(
 
 
 class GoalProximityReward(RewardSource):
-    """The paper's reward source: a goal proximity ensemble trained on Eq. 1, then Eq. 2, giving
-    the reward of Eq. 5 (with ``config.loss="ranking"``: trained on Eq. 6 instead, the
-    paper's ranking ablation; the reward is the same Eq. 5 on its outputs).
+    """The paper's reward source: a goal proximity ensemble pretrained on Eq. 1, updated online by
+    Eq. 2 after every policy update, and rewarding each transition by Eq. 5.
 
-    Agent states enter a FIFO buffer (``config.agent_buffer_size``); every agent state is labelled 0.
-    Only states the agent acted in are added (not the final goal state of a successful episode,
-    which the expert labels say is proximity 1), and, as in the authors' code, agent trajectories
-    are cut at their first success: on MAZE2D, whose episodes go on at the goal, the states after
-    the ball first reached it stay out of the buffer (``cut_agent_at_goal``).
+    Agent states enter a FIFO buffer (``config.agent_buffer_size``), every one labelled 0. Only
+    states the agent acted in are added (not the final goal state of a successful episode, which the
+    expert labels say is proximity 1), and, as in the authors' code, agent trajectories are cut at
+    their first success: on MAZE2D, whose episodes go on at the goal, the states after the ball
+    first reached it stay out of the buffer (``cut_agent_at_goal``).
+
+    The paper's ablations and the authors' code's variants (ranking loss, f(s, a), whole agent
+    episodes, ...) override one of the ``_`` methods each, in ``proximity_variants.py``;
+    ``proximity_variants.make_goal_proximity(config, ...)`` builds the class a config asks for.
     """
 
-    RESUME_CONSTANT = ("expert_states", "expert_labels", "pair_starts")  # from the demonstrations
+    RESUME_CONSTANT = ("expert_states", "expert_labels")  # from the demonstrations
+    # the paper's value of each setting a variant changes; a variant's mixin lists the ones it HANDLES
+    PAPER = {
+        "online_update": True,
+        "loss": "regression",
+        "action_input": False,
+        "agent_data": "acted",
+        "with_success": False,
+        "expert_sample_replacement": True,
+        "online_lr": 0.0,
+    }
 
     def __init__(
         self,
@@ -214,35 +220,21 @@ class GoalProximityReward(RewardSource):
         cut_agent_at_goal: bool = True,
     ) -> None:
         """``horizon``: the episode length H (linear labels); ``num_actions``: of a discrete task
-        (the one-hot width of its actions, for ``config.action_input``)."""
-        self.config, self.generator, self.cut_agent_at_goal = config, generator, cut_agent_at_goal
+        (the one-hot width of its actions, for the f(s, a) variant)."""
+        self._check_variants(config)
+        self.config, self.generator, self.horizon, self.num_actions = config, generator, horizon, num_actions
+        self.cut_agent_at_goal = cut_agent_at_goal
         states, labels = expert_states_and_labels(demos.without_actions(), config.delta, config.label_kind, horizon)
-        self.num_actions = num_actions
-        self.expert_states = torch.as_tensor(states)
-        if config.action_input:  # the ablation f(s, a): the expert's actions, none after s_T
-            self.expert_states = self._expert_state_actions(demos)
-        self.expert_labels = torch.as_tensor(labels)
-        # Eq. 6's expert pairs: index i with s_i, s_{i+1} consecutive states of one demonstration
-        last = np.cumsum(np.asarray(demos.lengths) + 1) - 1  # index of each demonstration's last state
-        self.pair_starts = torch.as_tensor(np.setdiff1d(np.arange(len(states) - 1), last))
+        self.expert_states = self._expert_inputs(demos, torch.as_tensor(states))  # (N_e, *input)
+        self.expert_labels = torch.as_tensor(labels)  # (N_e,)
         self.ensemble = ProximityEnsemble(
             tuple(self.expert_states.shape[1:]), config.ensemble_size, config.encoder, config.head
         )
         self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.lr, fused=True)
         self.agent_buffer = StateBuffer(config.agent_buffer_size)
-        whole_episodes = config.agent_data == "episodes" or config.with_success
-        self.episodes = FinishedEpisodes() if whole_episodes else None
-        # with_success: the agent's successful episodes' states and their labels, as the expert's
-        self.successes = RingBuffer(config.agent_buffer_size) if config.with_success else None
-        self.horizon = horizon
 
     def pretrain(self) -> dict[str, float]:
-        """Eq. 1 for ``config.pretrain_epochs`` epochs over the expert states (none: the ablation); with
-        ``config.loss="ranking"`` Eq. 6's within-demonstration ranking over the expert pairs."""
-        if self.config.pretrain_epochs == 0:
-            return {}
-        if self.config.loss == "ranking":
-            return self._pretrain_ranking()
+        """Eq. 1 for ``config.pretrain_epochs`` epochs over the expert states."""
         losses = pretrain_offline(
             self.ensemble,
             self.optimizer,
@@ -252,157 +244,90 @@ class GoalProximityReward(RewardSource):
             self.config.batch_size,
             self.generator,
         )
-        if self.config.online_lr:  # Eq. 2 at its own learning rate, with the same Adam moments
-            for group in self.optimizer.param_groups:
-                group["lr"] = self.config.online_lr
         steps_per_epoch = -(-len(self.expert_states) // self.config.batch_size)
-        return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
-
-    def _expert_state_actions(self, demos: Demonstrations) -> torch.Tensor:
-        if demos.actions is None:
-            raise ValueError("the action-input ablation f(s, a) needs demonstrations with actions")
-        inputs = []
-        for observations, actions in zip(demos.observations, demos.actions):
-            acts = torch.as_tensor(np.asarray(actions))
-            acts = torch.cat([acts, torch.zeros_like(acts[:1])])  # a placeholder after s_T, masked out
-            valid = torch.arange(len(acts)) < len(acts) - 1
-            inputs.append(with_actions(torch.as_tensor(observations), acts, valid, self.num_actions))
-        return torch.cat(inputs)
-
-    def _inputs(self, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
-        """f's inputs for s_t and the true s_{t+1} of every transition, (T, N, *input) each. With
-        action input: (s_t, a_t) and (s_{t+1}, a_{t+1}), a_{t+1} the action taken next in the same
-        episode; none where the episode ended or the rollout stops."""
-        states, following = rollout.states, rollout.next_states()
-        if not self.config.action_input:
-            return states, following
-        steps, envs = rollout.actions.shape[:2]
-        next_actions = torch.cat([rollout.actions[1:], torch.zeros_like(rollout.actions[:1])])
-        next_valid = ~rollout.dones.clone()
-        next_valid[-1] = False
-        acted = torch.ones(steps * envs, dtype=torch.bool)
-        now = with_actions(states.flatten(0, 1), rollout.actions.flatten(0, 1), acted, self.num_actions)
-        nxt = with_actions(following.flatten(0, 1), next_actions.flatten(0, 1), next_valid.flatten(), self.num_actions)
-        return now.reshape(steps, envs, *now.shape[1:]), nxt.reshape(steps, envs, *nxt.shape[1:])
-
-    @torch.no_grad()
-    def _score(self, inputs: torch.Tensor, chunk: int = 256) -> torch.Tensor:
-        """The ensemble on inputs (T, N, *input), in chunks: (M, T, N)."""
-        flat = inputs.flatten(0, 1)
-        scores = in_chunks(self.ensemble, flat, chunk, dim=-1).float()
-        return scores.reshape(len(scores), *inputs.shape[:2])
-
-    def _pretrain_ranking(self) -> dict[str, float]:
-        batch, losses = self.config.batch_size, []
-        for _ in range(self.config.pretrain_epochs):
-            order = self.pair_starts[torch.randperm(len(self.pair_starts), generator=self.generator)]
-            for start in range(0, len(order), batch):
-                i = order[start : start + batch]
-                loss = ranking_loss_within(
-                    self.ensemble(self.expert_states[i]).float(), self.ensemble(self.expert_states[i + 1]).float()
-                )
-                self._step(loss)
-                losses.append(loss.item())
-        steps_per_epoch = -(-len(self.pair_starts) // batch)
-        return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))}
-
-    def _step(self, loss: torch.Tensor) -> None:
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        self.optimizer.step()
+        return {"proximity/pretrain_loss": float(np.mean(losses[-steps_per_epoch:]))} if losses else {}
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
-        """Eq. 5 for every transition, evaluated on s_t and the true s_{t+1}, minus the config's
-        ``step_penalty``: (T, N) rewards and their logs."""
-        if self.config.action_input:
-            now, following = (self._score(x) for x in self._inputs(rollout))  # each (M, T, N)
-        else:  # each state scored once
-            now, following = evaluate_states(self.ensemble, rollout)  # each (M, T, N)
+        """Eq. 5 for every transition, on s_t and the true s_{t+1}, less the config's constant
+        ``step_penalty`` (0 but on HAND ROTATE): (T, N) rewards and their logs."""
+        now, following = self._score_transitions(rollout)  # each (M, T, N)
         unbiased = self.config.uncertainty_unbiased
         stats_now, stats_next = ensemble_stats(now, unbiased), ensemble_stats(following, unbiased)
         rewards = proximity_rewards(
             stats_now.mean, stats_next.mean, stats_next.std, self.config.uncertainty_coef, self.config.clip
         )
-        rewards = rewards - self.config.step_penalty  # 0 but on HAND ROTATE (config.ProximityConfig)
-        return rewards, {
+        return rewards - self.config.step_penalty, {
             "proximity/mean": stats_now.mean.mean().item(),
             "proximity/uncertainty": stats_next.std.mean().item(),
         }
 
     def update(self, rollout: Rollout) -> dict[str, float]:
-        """Eq. 2: one pass over ``config.online_samples`` expert and agent states in minibatches (none
-        while the buffer is empty, or holds fewer than that when drawing without replacement)."""
-        if not self.config.online_update:  # the ablation: the offline function is never updated
+        """Eq. 2: the rollout's agent states into the buffer, then one pass over
+        ``config.online_samples`` expert and agent states in minibatches of ``config.batch_size``
+        (none while the buffer is empty, or holds fewer than that when drawing without replacement)."""
+        self._store_agent_states(rollout, rollout.for_reward_learning(self.cut_agent_at_goal))
+        count, size = self.config.online_samples, self.config.batch_size
+        if self.agent_buffer.size < (1 if self.config.agent_sample_replacement else count):
             return {}
-        kept = rollout.for_reward_learning(self.cut_agent_at_goal)
-        if self.successes is not None:
-            self._add_episodes_by_outcome(rollout, kept)
-        elif self.episodes is not None:
-            self.agent_buffer.add(self.episodes.add(rollout, kept))  # whole finished episodes
-        else:
-            self.agent_buffer.add(self._inputs(rollout)[0][kept])  # (K, *input), time-major
-        count, batch = self.config.online_samples, self.config.batch_size
-        replace = self.config.agent_sample_replacement
-        if self.agent_buffer.size < (1 if replace else count):
-            return {}
-        expert_inputs, expert_labels = self._expert_side(count)
-        agent_states = self.agent_buffer.sample(count, self.generator, replace)
-        ranking = self.config.loss == "ranking"
-        if ranking:  # Eq. 6 online: as many expert pairs, each ranked within, and expert above agent
-            pair_idx = self.pair_starts[torch.randint(len(self.pair_starts), (count,), generator=self.generator)]
-        losses, expert_means, agent_means = [], [], []
-        for start in range(0, count, batch):
-            expert_pred = self.ensemble(expert_inputs[start : start + batch]).float()
-            agent_pred = self.ensemble(agent_states[start : start + batch]).float()
-            if ranking:
-                i = pair_idx[start : start + batch]
-                earlier, later = self.ensemble(self.expert_states[i]).float(), self.ensemble(self.expert_states[i + 1])
-                loss = ranking_loss(earlier, later.float(), expert_pred, agent_pred)
-            else:
-                loss = online_loss(expert_pred, expert_labels[start : start + batch], agent_pred)
+        batch = self._online_batch(count)
+        logs: dict[str, list[float]] = {"loss": [], "expert_prediction": [], "agent_prediction": []}
+        for start in range(0, count, size):
+            loss, expert_pred, agent_pred = self._online_loss({k: v[start : start + size] for k, v in batch.items()})
             self._step(loss)
-            losses.append(loss.item())
-            expert_means.append(expert_pred.mean().item())
-            agent_means.append(agent_pred.mean().item())
-        return {
-            "proximity/loss": float(np.mean(losses)),
-            "proximity/expert_prediction": float(np.mean(expert_means)),
-            "proximity/agent_prediction": float(np.mean(agent_means)),
-        }
+            for name, value in zip(logs, (loss, expert_pred.mean(), agent_pred.mean())):
+                logs[name].append(value.item())
+        return {f"proximity/{name}": float(np.mean(values)) for name, values in logs.items()}
+
+    def _check_variants(self, config: ProximityConfig) -> None:
+        """Raise if ``config`` asks for a variant this class lacks: built by hand from such a config,
+        the paper's class would silently run the paper's method instead."""
+        handled = {name for cls in type(self).__mro__ for name in vars(cls).get("HANDLES", ())}
+        missing = [name for name, paper in self.PAPER.items() if getattr(config, name) != paper and name not in handled]
+        if missing:
+            raise ValueError(
+                f"this ProximityConfig sets {missing} away from the paper's, which {type(self).__name__} does not "
+                "implement; build it with proximity_variants.make_goal_proximity(demos, config, generator, horizon)"
+            )
+
+    # --- the pieces a variant overrides -----------------------------------------------------------
+
+    def _expert_inputs(self, demos: Demonstrations, states: torch.Tensor) -> torch.Tensor:
+        """f's inputs for the demonstration states (N_e, *state): the states themselves."""
+        return states
+
+    def _score_transitions(self, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
+        """The ensemble on s_t and on the true s_{t+1} of every transition: (M, T, N) each."""
+        return evaluate_states(self.ensemble, rollout)
+
+    def _store_agent_states(self, rollout: Rollout, kept: torch.Tensor) -> None:
+        """Add the states the agent acted in, where ``kept`` (T, N), to the buffer (time-major)."""
+        self.agent_buffer.add(rollout.states[kept])
+
+    def _expert_index(self, count: int) -> torch.Tensor:
+        """``count`` indices into the expert states, drawn with replacement."""
+        return torch.randint(len(self.expert_states), (count,), generator=self.generator)
+
+    def _online_batch(self, count: int) -> dict[str, torch.Tensor]:
+        """One update's data: ``count`` expert states with their labels, ``count`` agent states."""
+        expert, labels = self._expert_side(count)
+        agent = self.agent_buffer.sample(count, self.generator, self.config.agent_sample_replacement)
+        return {"expert": expert, "labels": labels, "agent": agent}
 
     def _expert_side(self, count: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Eq. 2's ``count`` expert-side inputs (count, *input) and labels (count,): demonstration
-        states, and with ``with_success`` up to half of them the agent's successful episodes' states,
-        as the authors' code mixes them (all of those while it holds fewer than half)."""
-        total = len(self.expert_states)
-        if self.config.expert_sample_replacement:
-            index = torch.randint(total, (count,), generator=self.generator)
-        else:
-            index = torch.randperm(total, generator=self.generator)[:count]
-        states, labels = self.expert_states[index], self.expert_labels[index]
-        if self.successes is None or self.successes.size == 0:
-            return states, labels
-        taken = min(count // 2, self.successes.size)
-        agent = self.successes.sample(taken, self.generator, replace=False)
-        order = torch.randperm(count, generator=self.generator)  # the two kinds shuffled together
-        return (
-            torch.cat([states[: count - taken], agent["states"]])[order],
-            torch.cat([labels[: count - taken], agent["labels"]])[order],
-        )
+        """Eq. 2's expert-side inputs (count, *input) and labels (count,)."""
+        index = self._expert_index(count)
+        return self.expert_states[index], self.expert_labels[index]
 
-    def _add_episodes_by_outcome(self, rollout: Rollout, kept: torch.Tensor) -> None:
-        """``with_success``: each episode that ended in ``rollout`` goes, whole, to the successes with
-        the expert's labels delta^(T - t) if it succeeded, else to the agent buffer (labelled 0),
-        its final state s_T only with ``agent_data="episodes"``."""
-        config = self.config
-        for states, success, with_final in self.episodes.finished(rollout, kept):
-            if success and with_final:
-                labels = proximity_labels(len(states) - 1, config.delta, config.label_kind, self.horizon)
-                self.successes.add(states=states, labels=torch.as_tensor(labels))
-            elif config.agent_data == "episodes" or not with_final:
-                self.agent_buffer.add(states)
-            else:
-                self.agent_buffer.add(states[:-1])  # the states it acted in
+    def _online_loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Eq. 2 on one minibatch of ``_online_batch``: the loss and the predictions (M, B) on the
+        expert and on the agent states."""
+        expert_pred, agent_pred = self.ensemble(batch["expert"]).float(), self.ensemble(batch["agent"]).float()
+        return online_loss(expert_pred, batch["labels"], agent_pred), expert_pred, agent_pred
+
+    def _step(self, loss: torch.Tensor) -> None:
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
 
     def state_dict(self) -> dict[str, Any]:
         return {"ensemble": self.ensemble.state_dict()}

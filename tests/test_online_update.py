@@ -10,6 +10,7 @@ from helpers import check_states, overriding, tiny_config
 from goalprox_tutorial import make_env
 from goalprox_tutorial.config import ProximityConfig, TrainConfig
 from goalprox_tutorial.proximity import GoalProximityReward, proximity_labels
+from goalprox_tutorial.proximity_variants import make_goal_proximity
 from goalprox_tutorial.rollouts import FinishedEpisodes, Rollout
 from goalprox_tutorial.runs import load_training_demos
 from goalprox_tutorial.tasks import navigation
@@ -52,7 +53,7 @@ def test_finished_episodes_say_which_succeeded():
 
 def _reward(navigation_demos_25, **fields):
     config = ProximityConfig(**{"online_samples": 8, "batch_size": 4, **fields})
-    return GoalProximityReward(navigation_demos_25, config, torch.Generator().manual_seed(0), horizon=50)
+    return make_goal_proximity(navigation_demos_25, config, torch.Generator().manual_seed(0), horizon=50)
 
 
 def test_with_success_labels_successful_episodes_as_the_experts(navigation_demos_25):
@@ -72,7 +73,7 @@ def test_with_success_labels_successful_episodes_as_the_experts(navigation_demos
         after_goal=torch.zeros(4, 1, dtype=torch.bool),
         success=torch.tensor(success_at),
     )
-    reward._add_episodes_by_outcome(rollout, torch.ones(4, 1, dtype=torch.bool))
+    reward._store_agent_states(rollout, torch.ones(4, 1, dtype=torch.bool))
     assert reward.successes.size == 4 and reward.agent_buffer.size == 0  # s_0 .. s_3, none labelled 0
     np.testing.assert_allclose(reward.successes.data["labels"][:4].numpy(), proximity_labels(3, 0.9))
     states, labels = reward._expert_side(8)
@@ -131,3 +132,8 @@ def test_agent_over_goal_reencodes_the_demonstrations():
 def test_agent_over_goal_is_for_navigation():
     with pytest.raises(ValueError, match="agent_over_goal is for NAVIGATION"):
         TrainConfig.for_task("maze2d", agent_over_goal=True).validate()
+
+
+def test_a_hand_built_reward_refuses_a_config_with_variants(navigation_demos_25):
+    with pytest.raises(ValueError, match="make_goal_proximity"):
+        GoalProximityReward(navigation_demos_25, ProximityConfig(with_success=True), torch.Generator(), horizon=50)
