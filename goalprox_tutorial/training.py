@@ -43,6 +43,7 @@ from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings
 from goalprox_tutorial.experiments import config_from_json, read_metrics
 from goalprox_tutorial.methods import make_reward_source, train_without_ppo  # noqa: F401 (re-exported)
 from goalprox_tutorial.ppo import ActorCritic, RunningMeanStd, compute_gae, ppo_update
+from goalprox_tutorial.protocol import Protocol
 from goalprox_tutorial.proximity import GoalProximityReward  # noqa: F401 (re-exported)
 from goalprox_tutorial.resume import remove_resume_state, resume_point, save_point
 from goalprox_tutorial.rollouts import (  # noqa: F401  (re-exported for the notebooks)
@@ -120,6 +121,13 @@ def budget_note(config: TrainConfig) -> str | None:
     )
 
 
+class RawRewards:
+    """The rewards as they are (``normalize_rewards=False``)."""
+
+    def __call__(self, rewards: torch.Tensor, dones: torch.Tensor) -> torch.Tensor:
+        return rewards
+
+
 # --- the training loop ------------------------------------------------------------------------
 
 
@@ -127,7 +135,7 @@ def budget_note(config: TrainConfig) -> str | None:
 class Learner:
     """What Algorithm 1 carries from one iteration to the next: the batched env and the
     observation to continue from, the policy and its optimiser, the reward source, the return
-    normaliser (or None) and the outcomes of the last ``TRAIN_WINDOW`` training episodes."""
+    normaliser and the outcomes of the last ``TRAIN_WINDOW`` training episodes."""
 
     config: TrainConfig
     env: Any
@@ -135,7 +143,7 @@ class Learner:
     model: ActorCritic
     optimizer: torch.optim.Optimizer
     reward_source: RewardSource
-    normalizer: ReturnNormalizer | None
+    normalizer: ReturnNormalizer | RawRewards
     generator: torch.Generator
     recent_episodes: collections.deque = field(default_factory=lambda: collections.deque(maxlen=TRAIN_WINDOW))
 
@@ -152,7 +160,7 @@ def make_learner(config: TrainConfig, generator: torch.Generator, reward_source:
         demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
         reward_source = make_reward_source(config, demos, generator)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
-    normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else None
+    normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else RawRewards()
     return Learner(config, env, obs, model, optimizer, reward_source, normalizer, generator)
 
 
@@ -170,41 +178,29 @@ def initial_policy(config: TrainConfig) -> dict[str, torch.Tensor]:
 
 def algorithm1_iteration(learner: Learner) -> dict[str, float]:
     """One iteration of Algorithm 1: roll out -> reward -> PPO update -> reward-source update.
-    Returns the iteration's logs (training episodes, reward, PPO and reward-source statistics)."""
-    config, model, source = learner.config, learner.model, learner.reward_source
-    stats_update = config.policy.obs_stats_update if config.policy.normalize_obs else None
-    # statistics first: PPO's values and update see the new statistics (ratio off 1 by their shift), so the
-    # acting pass's values are not collected and GAE scores the states anew
-    stats_first = stats_update == "before_update"
+    ``Protocol`` (``protocol.py``) says when the state statistics and the reward source update and
+    where returns bootstrap. Returns the iteration's logs (training episodes, reward, PPO and
+    reward-source statistics)."""
+    config, model, source, protocol = learner.config, learner.model, learner.reward_source, Protocol.of(learner.config)
     rollout, learner.obs = collect_rollout(
-        learner.env, model, learner.obs, config.num_steps, with_values=not stats_first
+        learner.env, model, learner.obs, config.num_steps, with_values=protocol.acting_values
     )
-    if stats_first:
-        model.obs_rms.update(rollout.states.flatten(0, 1).float())
-    if config.reward_update_first:  # the authors' order: update, then reward
-        source_logs = source.update(rollout)
+    early_logs = protocol.before_rewards(learner, rollout)
     raw_rewards, reward_logs = source.rewards(rollout)
-    rewards = learner.normalizer(raw_rewards, rollout.dones) if learner.normalizer is not None else raw_rewards
-    values, next_values = (
-        evaluate_states(model.value, rollout) if stats_first else (rollout.values, rollout.next_values(model.value))
-    )
-    # without bootstrapping at time-outs (authors' code) a truncation ends the return as a goal does
-    no_bootstrap = rollout.terminated if config.ppo.bootstrap_truncation else rollout.dones
+    rewards = learner.normalizer(raw_rewards, rollout.dones)
+    values, next_values = protocol.values(learner, rollout)
     advantages, returns = compute_gae(
         rewards,
         values,
         next_values,
-        no_bootstrap,
+        protocol.return_ends(rollout),
         rollout.dones,
         config.ppo.gamma,
         config.ppo.gae_lambda,
     )
     batch = rollout.ppo_batch(advantages, returns, values)
     ppo_logs = ppo_update(model, learner.optimizer, batch, config.ppo, learner.generator)
-    if stats_update == "after_update":  # the update used the statistics the rollout was collected with
-        model.obs_rms.update(rollout.states.flatten(0, 1).float())
-    if not config.reward_update_first:
-        source_logs = source.update(rollout)
+    source_logs = {**early_logs, **protocol.after_ppo(learner, rollout)}
     episodes = int(rollout.dones.sum())
     learner.recent_episodes.extend(rollout.success[rollout.dones].tolist())  # time-major: as they ended
     recent = learner.recent_episodes
