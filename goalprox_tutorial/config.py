@@ -77,7 +77,10 @@ class ProximityConfig:
     online_update: bool = True  # Eq. 2 after every policy update; False: the offline function only (ablation)
     loss: str = "regression"  # "regression": Eqs. 1-2; "ranking": Eq. 6 (ablation, needs no delta)
     action_input: bool = False  # f(s, a) with the expert's actions (ablation; "acted" agent data only)
-    online_samples: int = 128  # expert and agent states per online update (authors' code)
+    # expert and agent states per online update, in minibatches of batch_size: NAVIGATION's 32 is one Adam
+    # step per policy update (Table 3's one update of batch 32); the authors' code drew 128, four steps
+    # (preset "authors-online"), which flattens f for goals no demonstration reached (notebook 04)
+    online_samples: int = 32
     agent_buffer_size: int = 4096  # Table 3; the authors' code kept 10,000
     # Eq. 2's agent data: "acted" = every state the agent acted in, from each rollout; "episodes" =
     # whole finished episodes including their final state s_T, all labelled 0 (authors' prox_func.py)
@@ -88,7 +91,9 @@ class ProximityConfig:
     # draws half of its expert-side states from them (the authors' --pf-with-success; off in their
     # code and in the paper); only the agent's other episodes are labelled 0
     with_success: bool = False
-    delta: float = 0.95  # labels delta^(T - t)
+    # labels delta^(T - t): 0.8 on NAVIGATION, a deviation from Table 3's 0.95 (preset "authors-online"
+    # has 0.95; measured in notebook 04); 0.95 on the other tasks (presets.TASK_DEFAULTS)
+    delta: float = 0.8
     label_kind: str = "exp"  # "exp": delta^(T - t); "linear": 1 - (T - t) / H (ablation)
     uncertainty_coef: float = 0.01  # lambda of Eq. 5; 0.001 for FETCH
     clip: bool = True  # clip the ensemble mean to [0, 1] in the reward (Eq. 5, authors' code)

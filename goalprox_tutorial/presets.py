@@ -25,7 +25,7 @@ from typing import Any
 # statistics updated after (data/diagnostics/fetch_push/).
 _CONTINUOUS: dict[str, Any] = {
     "policy": {"normalize_obs": True},
-    "proximity": {"batch_size": 128, "online_samples": 4096},
+    "proximity": {"batch_size": 128, "online_samples": 4096, "delta": 0.95},
     "discriminator": {"batch_size": 128},
     "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
 }
@@ -80,6 +80,7 @@ FAST: dict[str, Any] = {"total_steps": 300_000, "eval_interval": 6, "eval_episod
 # "authors-state" is FETCH's state as the authors' code had it (absolute positions, no arm joints)
 PRESET_TASKS = {  # others: every task
     "authors": ("navigation",),
+    "authors-online": ("navigation",),
     "authors-state": ("fetch_push", "fetch_pick"),
     "no-step-penalty": ("hand_rotate",),
     "marker-noise": ("ant_reach",),
@@ -99,13 +100,19 @@ PRESETS: dict[str, dict[str, Any]] = {
     "authors-state": {"state_layout": "authors"},  # FETCH: fetch.AUTHORS_STATE_LAYOUT, its own demonstrations
     "no-step-penalty": {"proximity": {"step_penalty": 0.0}},  # HAND: Eq. 5 alone, without the authors' 0.005 per step
     "marker-noise": {"marker_noise": True},  # ANT: the noise on the goal marker's pose too (the authors' code)
-    # Figure 9: the discount of the labels delta^(T - t) (0.95 is the default)
-    **{f"delta{delta}": {"proximity": {"delta": delta}} for delta in (0.8, 0.9, 0.99)},
+    # Figure 9: the discount of the labels delta^(T - t) (the default: 0.8 on NAVIGATION, 0.95 elsewhere)
+    **{f"delta{delta}": {"proximity": {"delta": delta}} for delta in (0.8, 0.9, 0.95, 0.99)},
+    # NAVIGATION's online update (Eq. 2) as the authors' code ran it and as this package's default was
+    # until the online-update study: 128 expert and 128 agent states per policy update (four Adam
+    # steps of 32 + 32) and labels 0.95^(T - t) (data/diagnostics/navigation/online_update/)
+    "authors-online": {"proximity": {"online_samples": 128, "delta": 0.95}},
     "authors": {
         "max_steps": 100,  # fourrooms.py: max_steps=100 (Table 1: 50); evaluation stays at Table 1's 50
         "reward_update_first": True,  # module order [ProxFunc, PPO]
         "policy": {"heads": "code"},
         "proximity": {
+            "online_samples": 128,  # four Adam steps of 32 + 32 states per policy update
+            "delta": 0.95,
             "agent_data": "episodes",  # finished agent episodes with their final state s_T, all labelled 0
             "agent_buffer_size": 10_000,
             "agent_sample_replacement": False,
