@@ -276,7 +276,10 @@ class TrainConfig:
     eval_episodes: int = 200  # fixed evaluation episodes (the same seeds every time)
     # --- compute
     precision: str = "fp32"  # "bf16" runs the networks under bfloat16 autocast (fast on AMX CPUs)
-    torch_threads: int = 0  # 0 = keep torch's setting (one per core unless set, e.g. by modes.pin_threads)
+    # torch threads of the run: 1 by default, as the notebooks and sweeps, so a seed gives the same numbers
+    # on every machine (a thread count changes the rounding) and a busy machine slows a run instead of
+    # stalling it; 0 = keep torch's setting (one per core), faster alone on a machine with many cores
+    torch_threads: int = 1
     # --- the components
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
