@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import io
-import json
 import os
 import re
 import shlex
@@ -32,13 +31,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from goalprox_tutorial.artifacts import atomic_write, provenance
+from goalprox_tutorial.artifacts import atomic_write
 from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.config import CHOICES, SECTIONS, SEED_LIMIT, field_help
 from goalprox_tutorial.demos import TRAINED_EXPERTS, collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
-from goalprox_tutorial.experts import GAIT_FILE, HAND_CHECK_SEED, evaluate_hand_gaits, search_hand_gait
-from goalprox_tutorial.tasks import TASKS, fetch, hand
+from goalprox_tutorial.tasks import TASKS, fetch
 from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train, trained_expert
 
 _NOT_FLAGS = ("settings_of",)  # set by TrainConfig.for_task
@@ -88,45 +86,6 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
         f"wrote {len(demos)} demonstrations ({demos.num_transitions} transitions, mean length "
         f"{demos.lengths.mean():.1f}) to {directory} in {time.perf_counter() - start:.1f} s"
     )
-
-
-def _hand_gait(args: argparse.Namespace, argv: list[str]) -> None:
-    """Search a HAND ROTATE gait (``experts.search_hand_gait``), check it on fresh episodes at
-    every noise level and write ``gait.json`` (the gait, the search, its checks, provenance)."""
-    for name in ("generations", "population", "elites", "episodes", "check_episodes"):
-        check_int(f"--{name.replace('_', '-')}", getattr(args, name), 1)
-    if args.elites > args.population:
-        raise ValueError(f"--elites ({args.elites}) must be at most --population ({args.population})")
-    started, clock = provenance(_command_line(argv)), time.perf_counter()
-
-    def report(row: dict[str, float]) -> None:
-        print(
-            f"generation {row['generation']}: best fitness {row['best_fitness']:.3f}, success best "
-            f"{row['best_success']:.2f} mean {row['mean_success']:.2f} ({row['seconds']:.1f} s)",
-            flush=True,
-        )
-
-    search = search_hand_gait(args.generations, args.population, args.elites, args.episodes, args.seed, report)
-    checks = {}
-    for noise in hand.NOISE_LEVELS:  # fresh episodes: seeds no generation played
-        success, _ = evaluate_hand_gaits(search.params[None], args.check_episodes, seed=HAND_CHECK_SEED, noise=noise)
-        checks[str(noise)] = float(success[0])
-        print(f"success on {args.check_episodes} fresh episodes at noise {noise}: {success[0]:.3f}", flush=True)
-    record = {
-        "task": "hand_rotate",
-        "expert": "open_loop_finger_gait",
-        "params": search.params.tolist(),
-        "search": {name: getattr(args, name) for name in ("generations", "population", "elites", "episodes", "seed")},
-        "history": search.history,
-        "success_fresh_episodes": checks,
-        "check_episodes": args.check_episodes,
-        "wall_time_s": round(time.perf_counter() - clock, 1),
-        **started,
-    }
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write(out / GAIT_FILE, json.dumps(record, indent=2) + "\n")
-    print(f"wrote {out / GAIT_FILE} in {record['wall_time_s']:.0f} s")
 
 
 def _add_config_flags(parser: argparse.ArgumentParser) -> None:
@@ -318,16 +277,6 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument("--max-steps", type=int, default=None, help="episode length (task default)")
     demos.add_argument("--out", required=True, help="directory to write demos.npz and metadata.json")
     demos.set_defaults(run=_demos)
-
-    gait = commands.add_parser("hand-gait", help="search an open-loop finger gait for HAND ROTATE (an expert attempt)")
-    gait.add_argument("--generations", type=int, default=40)
-    gait.add_argument("--population", type=int, default=64, help="gaits per generation")
-    gait.add_argument("--elites", type=int, default=8, help="best gaits the next generation is drawn around")
-    gait.add_argument("--episodes", type=int, default=8, help="episodes per gait and generation (noise 0)")
-    gait.add_argument("--check-episodes", type=int, default=1000, help="fresh episodes per noise level for the check")
-    gait.add_argument("--seed", type=int, default=0)
-    gait.add_argument("--out", required=True, help="directory to write gait.json")
-    gait.set_defaults(run=_hand_gait)
 
     training = commands.add_parser("train", help="train one method (Algorithm 1 for goalprox and the discriminators)")
     _add_config_flags(training)

@@ -56,10 +56,10 @@ class PolicyConfig:
     heads: str = "paper"  # "paper": F.2 (two FC 64 per head); "code": the authors' (FC 64 + linear heads)
     normalize_obs: bool = False  # running state normalisation (Table 2: off for NAVIGATION)
     # when the running state statistics take in a rollout: "before_update" (PPO's clip, against the stored
-    # log-probabilities, then bounds their shift too; measured in presets.py) or "after_update" (PPO starts
-    # at ratio 1; the shift comes after the clip). A config.json without this field reads as
-    # "after_update" (experiments.config_from_json), as runs from commit 74f049e until this setting
-    # (3dfc5af) ran (earlier ones ran "before_update"); without normalize_obs, as the default
+    # log-probabilities, then bounds their shift too; evidence: data/diagnostics/fetch_push/obs_stats_order/)
+    # or "after_update" (PPO starts at ratio 1; the shift comes after the clip). A config.json without
+    # this field reads as "after_update" (experiments.config_from_json), the order of the package's
+    # versions just before this setting existed; without normalize_obs, as the default
     obs_stats_update: str = "before_update"
 
 
@@ -79,7 +79,8 @@ class ProximityConfig:
     action_input: bool = False  # f(s, a) with the expert's actions (ablation; "acted" agent data only)
     # expert and agent states per online update, in minibatches of batch_size: NAVIGATION's 32 is one Adam
     # step per policy update (Table 3's one update of batch 32); the authors' code drew 128, four steps
-    # (preset "authors-online"), which flattens f for goals no demonstration reached (notebook 04)
+    # (preset "authors-online"), which flattens f for goals no demonstration reached (notebook 04;
+    # evidence: data/diagnostics/navigation/online_update/)
     online_samples: int = 32
     agent_buffer_size: int = 4096  # Table 3; the authors' code kept 10,000
     # Eq. 2's agent data: "acted" = every state the agent acted in, from each rollout; "episodes" =
@@ -92,7 +93,8 @@ class ProximityConfig:
     # code and in the paper); only the agent's other episodes are labelled 0
     with_success: bool = False
     # labels delta^(T - t): 0.8 on NAVIGATION, a deviation from Table 3's 0.95 (preset "authors-online"
-    # has 0.95; measured in notebook 04); 0.95 on the other tasks (presets.TASK_DEFAULTS)
+    # has 0.95; notebook 04, evidence: data/diagnostics/navigation/online_update/); 0.95 on the other
+    # tasks (presets.TASK_DEFAULTS)
     delta: float = 0.8
     label_kind: str = "exp"  # "exp": delta^(T - t); "linear": 1 - (T - t) / H (ablation)
     uncertainty_coef: float = 0.01  # lambda of Eq. 5; 0.001 for FETCH

@@ -299,9 +299,10 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     """The ``TrainConfig`` of a run's ``config.json`` (``recorded_settings``). Names TrainConfig
     lacks are left out; a setting the file does not record takes TrainConfig's default, which need
     not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M), except
-    ``policy.obs_stats_update``: a file without it reads as "after_update" (the order of commits
-    74f049e..3dfc5af) where its ``policy.normalize_obs`` is on, and as the default where it is off
-    (no statistics, so the order cannot matter: the migration invents no difference),
+    ``policy.obs_stats_update``: a file without it reads as "after_update" (the order of the
+    versions just before the setting existed) where its ``policy.normalize_obs`` is on, and as the
+    default where it is off (no statistics, so the order cannot matter: the migration invents no
+    difference),
     ``proximity.step_penalty``: without it, 0 (as every run before it had), and ANT REACH's
     ``marker_noise``: without it, True (the noise was on the goal marker too)."""
     values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
@@ -313,8 +314,8 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
             values[section][key] = value
         elif not section and key in run_fields:
             values[key] = value
-    # a file from before policy.obs_stats_update (commit 3dfc5af) ran the statistics' update after PPO's
-    # (from commit 74f049e; earlier files cannot be told apart); without normalisation there are no
+    # a file from before policy.obs_stats_update ran the statistics' update after PPO's (the versions
+    # just before it did; earlier files cannot be told apart); without normalisation there are no
     # statistics, the order means nothing, and the file reads as today's default
     if values["policy"].get("normalize_obs", PolicyConfig.normalize_obs):
         values["policy"].setdefault("obs_stats_update", "after_update")

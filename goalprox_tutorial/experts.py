@@ -7,22 +7,16 @@ Introduced in ``notebooks/01_demonstrations.ipynb``.
   (``maze_expert_actions``), the waypoint planner of D4RL's maze2d datasets.
 - FETCH PUSH and PICK: scripted controllers on the 16-d state (``fetch_push_expert_actions``,
   ``fetch_pick_expert_actions``), as the authors' were.
-- HAND ROTATE: an open-loop periodic finger gait that keeps turning the block about z, found by
-  a cross-entropy search (``search_hand_gait``, ``HandGait``): success ends an episode, so one
-  steady turn through every target angle solves every episode. (The authors trained DDPG + HER.)
 - ANT REACH: a policy trained here with PPO on the task's reward (``training.trained_expert``).
+- HAND ROTATE: a policy trained here with DDPG + HER on the task's success, as the authors trained
+  theirs (``training.trained_expert``).
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
-from gymnasium.vector import AutoresetMode
 
-from goalprox_tutorial.tasks import hand, maze2d
+from goalprox_tutorial.tasks import maze2d
 from goalprox_tutorial.tasks.navigation import (
     ACTION_DELTAS,
     AGENT,
@@ -206,110 +200,3 @@ def fetch_pick_expert_actions(states: np.ndarray) -> np.ndarray:
     actions[at_block, 3] = -1.0  # close
     actions[grasped, :3] = FETCH_GAIN * to_goal[grasped]  # carry: the block follows the gripper
     return np.clip(actions, -1.0, 1.0)
-
-
-# --- HAND ROTATE: a finger gait found by search -----------------------------------------------
-
-GAIT_PARAMS = 3 * hand.NUM_ACTUATORS + 1  # offset, amplitude, phase per actuator; the period
-GAIT_PERIODS = (4.0, 24.0)  # environment steps per cycle
-HAND_CHECK_SEED = 10**12  # the fresh episodes a found gait is checked on (the search plays seeds < 10**11)
-GAIT_FILE = "gait.json"  # what `python -m goalprox_tutorial hand-gait` writes: the gait, its search and checks
-
-
-def hand_gait_actions(params: np.ndarray, t: int) -> np.ndarray:
-    """Actions (N, 20) of gaits ``params`` (N, 61) at step ``t`` of an episode:
-    ``clip(offset + amplitude sin(2 pi t / period + phase), -1, 1)``, the period squashed into
-    ``GAIT_PERIODS``."""
-    params = np.atleast_2d(params)
-    k = hand.NUM_ACTUATORS
-    offset, amplitude, phase = params[:, :k], params[:, k : 2 * k], params[:, 2 * k : 3 * k]
-    low, high = GAIT_PERIODS
-    period = low + (high - low) * (np.tanh(params[:, 3 * k]) + 1.0) / 2.0
-    return np.clip(offset + amplitude * np.sin(2.0 * np.pi * t / period[:, None] + phase), -1.0, 1.0)
-
-
-def block_turn(quat: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """The block's turn (N,) about the vertical axis from orientation ``start`` to ``quat`` (N, 4), radians."""
-    relative = hand.quat_mul(quat, start * np.array([1.0, -1.0, -1.0, -1.0]))
-    return 2.0 * np.arctan2(relative[:, 3], relative[:, 0])
-
-
-def evaluate_hand_gaits(
-    params: np.ndarray, episodes: int, seed: int, noise: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """Play each gait of ``params`` (C, 61) in ``episodes`` episodes (environment seeds ``seed, ...``,
-    the same for every gait), all in one batch. Returns per gait the mean success (C,) and the mean
-    largest turn about z towards the target side (C,), capped at the widest target angle."""
-    count = len(params)
-    env = hand.HandRotateVecEnv(count * episodes, noise=noise, autoreset_mode=AutoresetMode.DISABLED)
-    env.reset(seed=np.tile(seed + np.arange(episodes), count).tolist())
-    gaits = np.repeat(params, episodes, axis=0)
-    start = env.block_quat.copy()
-    turn, success = np.zeros(len(gaits)), np.zeros(len(gaits), dtype=bool)
-    for t in range(env.max_steps):
-        running = ~success
-        _, _, terminated, _, _ = env.step(hand_gait_actions(gaits, t))
-        success |= terminated & running
-        cap = hand.TARGET_ANGLES[1] + noise + hand.ROTATION_THRESHOLD
-        turn = np.where(running, np.maximum(turn, np.minimum(block_turn(env.block_quat, start), cap)), turn)
-    return success.reshape(count, episodes).mean(axis=1), turn.reshape(count, episodes).mean(axis=1)
-
-
-@dataclass
-class GaitSearch:
-    """The result of ``search_hand_gait``: the best gait (61,), and per generation the best
-    fitness, the best and mean success, and the seconds taken."""
-
-    params: np.ndarray
-    history: list[dict[str, float]]
-
-
-def search_hand_gait(
-    generations: int = 40,
-    population: int = 64,
-    elites: int = 8,
-    episodes: int = 8,
-    seed: int = 0,
-    on_generation: Callable[[dict[str, float]], None] | None = None,
-) -> GaitSearch:
-    """Cross-entropy search over gaits at noise 0: each generation draws ``population`` gaits from a
-    diagonal Gaussian, plays each in ``episodes`` fresh episodes (seeds change every generation),
-    scores fitness = success + turn / pi, and refits the Gaussian to the ``elites`` best. Returns the
-    mean of the last Gaussian (the gait a search converges to) and the history."""
-    rng = np.random.default_rng(seed)
-    mean, std = np.zeros(GAIT_PARAMS), np.full(GAIT_PARAMS, 0.5)
-    history = []
-    for generation in range(generations):
-        start = time.perf_counter()
-        candidates = mean + std * rng.standard_normal((population, GAIT_PARAMS))
-        success, turn = evaluate_hand_gaits(candidates, episodes, seed=1_000_000 * (seed + 1) + episodes * generation)
-        fitness = success + turn / np.pi
-        best = np.argsort(fitness)[-elites:]
-        mean, std = candidates[best].mean(axis=0), candidates[best].std(axis=0) + 0.02
-        row = {
-            "generation": generation,
-            "best_fitness": float(fitness.max()),
-            "best_success": float(success.max()),
-            "mean_success": float(success.mean()),
-            "seconds": time.perf_counter() - start,
-        }
-        history.append(row)
-        if on_generation is not None:
-            on_generation(row)
-    return GaitSearch(mean, history)
-
-
-class HandGait:
-    """A gait (61,) as an expert for a batch whose episodes all start together: ``act(obs)``
-    returns the actions of the next step for every copy (it counts the steps itself)."""
-
-    def __init__(self, params: np.ndarray) -> None:
-        self.params = np.asarray(params, dtype=np.float64)
-        if self.params.shape != (GAIT_PARAMS,):
-            raise ValueError(f"a hand gait has {GAIT_PARAMS} parameters, got shape {self.params.shape}")
-        self.t = 0
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        actions = np.repeat(hand_gait_actions(self.params, self.t), len(obs), axis=0)
-        self.t += 1
-        return actions

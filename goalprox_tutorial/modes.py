@@ -18,9 +18,8 @@ import torch
 MODES = ("fast", "load", "full")
 # One thread in the fast and load modes: the notebooks' numbers are the same on every machine (a
 # thread count changes the order of floating-point sums), and a busy machine slows them down
-# instead of stalling them (OpenMP threads that spin-wait for a core another process holds).
-# Measured on 2 cores (benchmarks/busy_machine.py), one Algorithm-1 update on NAVIGATION: 2
-# threads 1.8 s idle, 8.0 s beside two busy processes; 1 thread 3.0 s idle, 4.7 s beside them.
+# instead of stalling them (OpenMP threads that spin-wait for a core another process holds;
+# evidence: benchmarks/busy_machine.py).
 NOTEBOOK_THREADS = 1
 
 

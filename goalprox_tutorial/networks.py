@@ -85,7 +85,7 @@ def in_chunks(
 def grid_to_nchw(states: torch.Tensor) -> torch.Tensor:
     """(B, H, W, C) states -> float (B, C, H, W) in channels-last memory (a view, no copy).
 
-    channels-last convolutions run 2-3x faster than contiguous NCHW on CPU here.
+    channels-last is the faster memory layout for convolutions on CPU.
     """
     return states.float().permute(0, 3, 1, 2)
 

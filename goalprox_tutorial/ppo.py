@@ -34,7 +34,7 @@ class PPOConfig:
     """PPO settings; defaults are Table 2's NAVIGATION column."""
 
     # The authors' code used 1e-3; Table 2 says 3e-4, with which even a perfect dense reward
-    # (the bfs-oracle control) learned NAVIGATION several times slower here.
+    # (the bfs-oracle control) learns NAVIGATION more slowly (a deviation: REPRODUCTION.md).
     learning_rate: float = 1e-3
     anneal_lr: bool = True  # linear decay to 0 over training
     epochs: int = 4  # 4 (NAVIGATION), 10 (others)
@@ -116,8 +116,8 @@ class ActorCritic(nn.Module):
     - ``"code"``: the authors' code -- one fully-connected layer of 64 (ReLU) after the CNN, part
       of the encoder, then a linear policy head and a linear value head, initialised
       orthogonally with gains 0.01 and sqrt(2) (so the first policy is close to uniform).
-      Cheaper per update, but with the bfs-oracle reward it learned more slowly here (seed 0,
-      2 threads: 0.61 vs 0.88 goal completion at 0.8M steps), so it is not the default.
+      Cheaper per update, but it learns more slowly (with the bfs-oracle reward, and with goal
+      proximity: data/diagnostics/navigation/single_piece/policyheads/), so it is not the default.
 
     With ``shared_encoder=True`` (default, as in the authors' code) actor and critic share the
     encoder, which halves the cost of an update; ``False`` gives each its own.
@@ -291,7 +291,7 @@ def ppo_update(
 
     Each minibatch's gradient is accumulated over slices of ``microbatch`` samples: the same
     gradient as one pass (up to rounding), but small slices stay in the CPU cache, which makes a
-    CNN update about twice as fast here. ``microbatch`` changes speed, not the algorithm.
+    CNN update faster. ``microbatch`` changes speed, not the algorithm.
     """
     if config.advantage_scope not in ADVANTAGE_SCOPES:
         raise ValueError(f"unknown advantage_scope {config.advantage_scope!r}; expected one of {ADVANTAGE_SCOPES}")

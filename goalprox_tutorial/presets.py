@@ -12,17 +12,16 @@ from typing import Any
 # minibatches, entropy 0.001, state normalisation on. Proximity: batch 128, 4,096 expert and
 # agent states per online update (authors' code), lambda 0.001 on FETCH; discriminators: batch
 # 128. The default setting is the paper's main one (Figure 5): MAZE2D 50%, FETCH noise 1.75.
-# FETCH evaluates every 20 updates (81,920 steps) instead of 10: it is physics-bound here, and one
-# evaluation (200 + 200 episodes of up to 60 steps) costs ~20 s, a third of a run at interval 10.
-# FETCH's PPO learning rate is the authors' code's 1e-3 (as NAVIGATION's), not Table 2's 3e-4:
-# measured on FETCH PUSH 1.75x, seed 0, goalprox with 3e-4 reached 0.06 at 164k steps and then
-# collapsed to 0.000 at 1M; with 1e-3 it reached 0.88 at 328k (data/diagnostics/fetch_push/).
+# FETCH evaluates every 20 updates (81,920 steps) instead of 10: it is physics-bound, and one
+# evaluation (200 + 200 episodes of up to 60 steps) would otherwise be a large share of a run.
+# FETCH's PPO learning rate is the authors' code's 1e-3 (as NAVIGATION's), not Table 2's 3e-4, with
+# which goal proximity collapses on FETCH PUSH 1.75x (evidence: data/diagnostics/fetch_push/
+# ppo_lr_3e-4_goalprox/).
 # Normalised, the running state statistics take in each rollout before PPO's update (the default of
 # config.PolicyConfig.obs_stats_update), so PPO's clipped ratio, taken against the log-probabilities
 # the rollout was collected with, bounds the whole change of the policy, the statistics' shift
-# included; updated after the update, that shift escapes the clip. Measured on FETCH PUSH 1.75x,
-# goalprox, seeds 0-2 paired: 0.665, 0.86, 0.905 at 328k steps against 0.015, 0.63, 0.095 with the
-# statistics updated after (data/diagnostics/fetch_push/).
+# included; updated after the update, that shift escapes the clip and goal proximity fails on FETCH
+# more often (evidence: data/diagnostics/fetch_push/obs_stats_order/).
 _CONTINUOUS: dict[str, Any] = {
     "policy": {"normalize_obs": True},
     "proximity": {"batch_size": 128, "online_samples": 4096, "delta": 0.95},
@@ -46,8 +45,7 @@ _ANT: dict[str, Any] = {
     "proximity": {**_CONTINUOUS["proximity"], "lr": 1e-4, "online_samples": 128, "agent_buffer_size": 16_000},
 }
 # HAND ROTATE: proximity lr 1e-4 (Table 3), the rest as MAZE2D's; noise 0.35 (Figure 5). It is
-# physics-bound as FETCH is, so it evaluates every 20 updates too: measured beside other runs, one
-# evaluation (200 + 200 episodes of an untrained policy) took 42 s, ten updates with it 115 s.
+# physics-bound as FETCH is, so it evaluates every 20 updates too.
 # Goal proximity's reward loses 0.005 per step, as the authors' command for "Ours" on this task
 # (README of their code: --pf-reward-type nofinal_pen --pf-constant-penalty -0.005), the "negatively
 # biased reward" the paper's appendix credits for how its agent solves HAND. Not in Tables 2-3; the

@@ -1,12 +1,13 @@
 """HAND ROTATE: gymnasium-robotics' block model stepped as it steps it, the 68-d state, starts and
-goals of the authors' noise knob, success within 0.1 rad ending the episode, the gait search, the
-committed DDPG + HER expert and its demonstrations (batch == singles, seeding and bad actions:
-test_task_contract.py)."""
+goals of the authors' noise knob, success within 0.1 rad ending the episode, the committed DDPG +
+HER expert and its demonstrations (batch == singles, seeding and bad actions: test_task_contract.py)."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import re
+import sys
 
 import gymnasium as gym
 import gymnasium_robotics
@@ -15,7 +16,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 from helpers import DEMOS_ROOT, REPO_ROOT
 
-from goalprox_tutorial import demos, experiments, experts, make_env, rendering
+from goalprox_tutorial import demos, experiments, make_env, rendering
 from goalprox_tutorial.__main__ import main
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.tasks import get_task, hand
@@ -134,32 +135,36 @@ def test_goal_proximity_pays_the_authors_step_penalty_and_a_preset_removes_it():
     assert experiments.config_from_json(saved).proximity.step_penalty == 0.0
 
 
-def test_a_gait_is_a_bounded_periodic_action_sequence():
-    params = np.random.default_rng(0).normal(size=(3, experts.GAIT_PARAMS))
-    actions = np.stack([experts.hand_gait_actions(params, t) for t in range(30)])
+def test_the_abandoned_gait_search_still_runs_and_records_itself(tmp_path, monkeypatch):
+    """The finger-gait search (an expert route REPRODUCTION.md tells) is a diagnostics script, not
+    part of the package: bounded periodic actions, a seeded search, and the record it writes."""
+    spec = importlib.util.spec_from_file_location(
+        "gait_search", REPO_ROOT / "data/diagnostics/hand_rotate/gait_search.py"
+    )
+    script = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "gait_search", script)  # for its dataclass
+    spec.loader.exec_module(script)
+    params = np.random.default_rng(0).normal(size=(3, script.GAIT_PARAMS))
+    actions = np.stack([script.gait_actions(params, t) for t in range(30)])
     assert actions.shape == (30, 3, 20) and np.abs(actions).max() <= 1.0
     params[:, -1] = -50.0  # the shortest period, 4 steps
-    np.testing.assert_allclose(experts.hand_gait_actions(params, 1), experts.hand_gait_actions(params, 5), atol=1e-9)
-    gait = experts.HandGait(params[0])
-    first, second = gait(np.zeros((5, 68))), gait(np.zeros((5, 68)))
-    np.testing.assert_allclose(first, np.repeat(experts.hand_gait_actions(params[0], 0), 5, axis=0))
-    assert not np.allclose(first, second)  # it counts the steps
-    with pytest.raises(ValueError, match="a hand gait has 61 parameters"):
-        experts.HandGait(np.zeros(60))
-
-
-def test_the_gait_search_is_seeded_and_the_cli_records_it(tmp_path):
+    np.testing.assert_allclose(script.gait_actions(params, 1), script.gait_actions(params, 5), atol=1e-9)
     small = dict(generations=2, population=6, elites=2, episodes=2, seed=3)
-    a, b = experts.search_hand_gait(**small), experts.search_hand_gait(**small)
+    a, b = script.search_gait(**small), script.search_gait(**small)
     np.testing.assert_array_equal(a.params, b.params)
     assert [row["generation"] for row in a.history] == [0, 1]
     out = tmp_path / "gait"
-    flags = "--generations 2 --population 6 --elites 2 --episodes 2 --seed 3 --check-episodes 3"
-    main(["hand-gait", *flags.split(), "--out", str(out)])
+    script.main(
+        [
+            *"--generations 2 --population 6 --elites 2 --episodes 2 --seed 3 --check-episodes 3".split(),
+            "--out",
+            str(out),
+        ]
+    )
     record = json.loads((out / "gait.json").read_text())
     np.testing.assert_array_equal(record["params"], a.params)
     assert set(record["success_fresh_episodes"]) == {"0.0", "0.25", "0.35", "0.5"}
-    assert record["command"].startswith("python -m goalprox_tutorial hand-gait") and "commit" in record
+    assert record["command"].startswith("python data/diagnostics/hand_rotate/gait_search.py") and "commit" in record
 
 
 def test_demonstrations_need_the_committed_trained_expert(tmp_path, monkeypatch):

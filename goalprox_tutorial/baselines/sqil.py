@@ -23,8 +23,7 @@ paths. It reads the expert's actions (learning from demonstration). Settings, an
 - Update-to-data ratio: one update per batched step of the ``num_envs`` = 32 environments, so 4
   replayed samples per environment step. PPO trains on each sample 4 times (4 epochs), so both
   spend about 4 gradient samples per environment step, and SQIL's wall-clock per 1M steps stays
-  close to PPO's: measured on 16k steps, 1 thread, 2-core machine, SQIL took 1.2x the time of PPO
-  with the bfs-oracle reward (GAIfO-s: 1.6x). The paper's SQIL ran 48 h against 3 h for PPO.
+  close to PPO's (the paper's SQIL took many times PPO's time).
 - Adam, lr 3e-4 (``sqil.lr``; untuned, a usual rate for Q-learning with Adam).
 - Evaluation every ``eval_interval * num_envs * num_steps`` steps (40,960), as the PPO methods.
 """

@@ -28,9 +28,9 @@ torso's position and orientation and its 8 joints, as the paper describes the no
 0.005] on every velocity. The authors' code adds the noise to every entry of ``qpos``, the goal
 marker's free joint included (its height and orientation), which the demonstrations, made without
 noise, never show: ``marker_noise=True`` does that too. It is not the default, because it breaks a
-policy trained without noise for a reason unrelated to the ant's motion: at noise 0.05 the expert
-(0.970 at noise 0) reaches 0.055 with the authors' noise, 0.135 with it on the marker alone and
-0.900 with it on the ant alone (``data/diagnostics/ant_reach/``). The goal lies ``GOAL_DISTANCE`` =
+policy trained without noise for a reason unrelated to the ant's motion: the expert fails far more
+often with the noise on the marker than with it on the ant alone (evidence:
+``data/diagnostics/ant_reach/``, ``noise_probe.py``). The goal lies ``GOAL_DISTANCE`` =
 5 m from the origin at an angle uniform in [0, pi] (ahead of the ant or to its sides). The episode
 lasts ``max_steps`` = 50 steps (5 s) and never ends early (``terminate_on_success=False``, the
 authors' code); it is a success once the torso has been within ``SUCCESS_DISTANCE`` = 0.5 m of the
