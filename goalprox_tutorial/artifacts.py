@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime
 import os
 import platform
+import shlex
 import subprocess
 import tempfile
 from importlib import metadata as importlib_metadata
@@ -54,10 +55,35 @@ def machine() -> dict[str, Any]:
     }
 
 
+def repository_command(command: str) -> str:
+    """``command`` with the folder after ``--out`` named relative to the repository where it lies
+    inside it (``--out data/results/navigation/...``, as the README's commands name it), so a
+    committed run records where it lives, not a machine's absolute path; else unchanged."""
+    try:
+        words = shlex.split(command)
+    except ValueError:
+        return command
+    for i, word in enumerate(words):
+        flag, equals, value = word.partition("=")
+        if flag != "--out" or (not equals and i + 1 == len(words)):
+            continue
+        value = value if equals else words[i + 1]
+        try:
+            relative = (Path.cwd() / value).resolve().relative_to(REPO_ROOT).as_posix()
+        except (ValueError, OSError):
+            continue
+        if equals:
+            words[i] = f"--out={relative}"
+        else:
+            words[i + 1] = relative
+        return " ".join(shlex.quote(w) for w in words)
+    return command
+
+
 def provenance(command: str) -> dict[str, Any]:
-    """Everything needed to say how a result was made."""
+    """Everything needed to say how a result was made (the command as ``repository_command`` names it)."""
     return {
-        "command": command,
+        "command": repository_command(command),
         "commit": git_commit(),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "machine": machine(),
