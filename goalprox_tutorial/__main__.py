@@ -7,6 +7,7 @@
         --coverages 1.0,0.75,0.5,0.25 --seeds 0,1,2 --total-steps 2000000 --out data/results
     python -m goalprox_tutorial plot --results data/results/navigation --out FIG.png
     python -m goalprox_tutorial summarize --task navigation [--figure7]
+    python -m goalprox_tutorial results   # RESULTS.md, data/results/index.csv, docs/figures/
 
 ``train`` takes every field of ``config.TrainConfig`` as a flag (``--ppo-learning-rate`` for
 ``ppo.learning_rate``); ``python -m goalprox_tutorial train --help`` lists them by section with
@@ -21,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import io
 import os
 import re
 import shlex
@@ -31,11 +31,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from goalprox_tutorial.artifacts import atomic_write
 from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.config import CHOICES, SECTIONS, SEED_LIMIT, field_help
 from goalprox_tutorial.demos import TRAINED_EXPERTS, collect_demos, save_demos
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
+from goalprox_tutorial.reports import FIGURES, RESULTS_PAGE
 from goalprox_tutorial.tasks import TASKS, fetch
 from goalprox_tutorial.training import METHODS, PRESETS, TrainConfig, train, trained_expert
 
@@ -205,29 +205,19 @@ def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
 
 
 def _plot(args: argparse.Namespace, argv: list[str]) -> None:
-    import matplotlib
+    from goalprox_tutorial.reports import save_figure, sweep_figure
 
-    matplotlib.use("Agg")  # files only, no display needed
-    from goalprox_tutorial.experiments import load_curves, paper_numbers
-    from goalprox_tutorial.plotting import plot_sweep
+    figure = sweep_figure(Path(args.results), args.key, methods=args.methods, paper=args.paper, settings=args.settings)
+    save_figure(figure, Path(args.out), dpi=args.dpi)
+    print(f"wrote {args.out}")
 
-    results = Path(args.results)
-    curves = load_curves(results)
-    if not curves:
-        raise FileNotFoundError(f"no finished runs (with a final.json) under {results}")
-    reference = {setting: paper_numbers(results.name, setting) for setting in curves} if args.paper else None
-    colors = {m: f"C{i}" for i, m in enumerate(METHODS)}  # each method its colour in every figure
-    figure = plot_sweep(
-        curves,
-        args.key,
-        colors=colors,
-        title=f"{results.name}: {args.key.replace('_', ' ')}, mean ± std over seeds",
-        reference=reference,
-    )
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format=Path(args.out).suffix.lstrip(".") or "png", dpi=args.dpi)
-    atomic_write(args.out, buffer.getvalue())
-    print(f"wrote {args.out}: {', '.join(f'{s} ({len(m)} methods)' for s, m in curves.items())}")
+
+def _results(args: argparse.Namespace, argv: list[str]) -> None:
+    from goalprox_tutorial import reports
+
+    figures = Path(args.figures_dir) if args.figures else None
+    for path in reports.write_results(Path(args.results), Path(args.page), figures):
+        print(f"wrote {path}")
 
 
 def _summarize(args: argparse.Namespace, argv: list[str]) -> None:
@@ -349,12 +339,35 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--key", default="goal_completion", help="metric to draw (default: goal_completion)")
     plot.add_argument("--dpi", type=int, default=120)
     plot.add_argument(
+        "--methods",
+        type=_comma_list(str),
+        default=None,
+        help="comma-separated results folders to draw, e.g. goalprox,goalprox+no-online (default: all)",
+    )
+    plot.add_argument(
+        "--settings", type=_comma_list(str), default=None, help="comma-separated settings, e.g. cov0.25 (default: all)"
+    )
+    plot.add_argument(
         "--paper",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="mark the paper's goal completion at 5M steps (Figure 5, data/paper/figure5.json) on each panel",
+        help="mark the paper's goal completion at 5M steps (Figure 5; Figure 7 at its other settings) on each panel",
     )
     plot.set_defaults(run=_plot)
+
+    results = commands.add_parser(
+        "results", help="write RESULTS.md, data/results/index.csv and docs/figures/ from the committed runs"
+    )
+    results.add_argument("--results", default=str(RESULTS_ROOT), help="results root (default: data/results)")
+    results.add_argument(
+        "--figures",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also draw the figures (as plot draws them)",
+    )
+    results.add_argument("--page", default=str(RESULTS_PAGE), help="the results page to write (default: RESULTS.md)")
+    results.add_argument("--figures-dir", default=str(FIGURES), help="where the figures go (default: docs/figures)")
+    results.set_defaults(run=_results)
 
     summarize = commands.add_parser("summarize", help="table of final results under data/results")
     summarize.add_argument("--task", default="navigation", choices=sorted(TASKS))
