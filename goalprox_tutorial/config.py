@@ -220,6 +220,18 @@ SECTIONS: dict[str, type] = {
     "goalgail": GoalGAILConfig,
     "her": HERConfig,
 }
+# the sections each method reads (the rest of a config does not enter its runs)
+METHOD_SECTIONS: dict[str, tuple[str, ...]] = {
+    "goalprox": ("policy", "ppo", "proximity"),
+    **{method: ("policy", "ppo", "discriminator") for method in ("gaifo-s", "gaifo", "gail")},
+    "bfs-oracle": ("policy", "ppo"),
+    "task-reward": ("policy", "ppo"),
+    "bc": ("policy", "bc"),
+    "bco": ("policy", "bc", "bco"),
+    "sqil": ("sqil",),
+    "goalgail": ("goalgail",),
+    "ddpg-her": ("her",),
+}
 
 
 @dataclass(frozen=True)

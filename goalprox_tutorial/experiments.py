@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from goalprox_tutorial.config import (  # noqa: F401 (re-exported)
+    METHOD_SECTIONS,
     METHODS,
     SECTIONS,
     PolicyConfig,
@@ -282,13 +283,19 @@ def recorded_settings(saved: dict[str, Any]) -> dict[str, Any]:
 
 def config_differences(a: TrainConfig, b: TrainConfig) -> dict[str, tuple[Any, Any]]:
     """The settings in which ``a`` and ``b`` differ, by dotted name (``"policy.obs_stats_update"``):
-    (a's value, b's value); empty where they are the same configuration. The notebooks name these
-    when a committed run they load is not a run of today's configuration."""
+    (a's value, b's value); empty where they are the same configuration. Of the sections, only those
+    the method reads count (``config.METHOD_SECTIONS``: a GAIfO-s run is the same run whatever its
+    ``proximity`` says). The notebooks name these when a committed run they load is not a run of
+    today's configuration."""
+    used = set(METHOD_SECTIONS[a.method]) | set(METHOD_SECTIONS[b.method])
 
     def flat(config: TrainConfig) -> dict[str, Any]:
         values: dict[str, Any] = {}
         for name, value in config.to_dict().items():
-            values.update({f"{name}.{k}": v for k, v in value.items()} if name in SECTIONS else {name: value})
+            if name in SECTIONS:
+                values.update({f"{name}.{k}": v for k, v in value.items()} if name in used else {})
+            else:
+                values[name] = value
         return values
 
     first, second = flat(a), flat(b)

@@ -137,3 +137,16 @@ def test_agent_over_goal_is_for_navigation():
 def test_a_hand_built_reward_refuses_a_config_with_variants(navigation_demos_25):
     with pytest.raises(ValueError, match="make_goal_proximity"):
         GoalProximityReward(navigation_demos_25, ProximityConfig(with_success=True), torch.Generator(), horizon=50)
+
+
+def test_config_differences_count_only_the_sections_a_method_reads():
+    from dataclasses import replace
+
+    from goalprox_tutorial.experiments import config_differences
+
+    gaifo = TrainConfig.for_task("navigation", method="gaifo-s")
+    assert config_differences(gaifo, replace(gaifo, proximity=ProximityConfig(delta=0.5))) == {}
+    goalprox = TrainConfig.for_task("navigation")
+    assert config_differences(goalprox, replace(goalprox, proximity=ProximityConfig(delta=0.5))) == {
+        "proximity.delta": (0.8, 0.5)
+    }

@@ -2,7 +2,8 @@
 whether the start and the goal lie in the demonstrations' 25% coverage cells, and by the
 shortest-path distance from start to goal; and how well the run's final proximity function
 follows the ideal 0.95^d for covered and held-out goals (correlation over every agent cell of 40
-layouts, and the fraction of moves one step closer to the goal that get a positive Eq. 5 reward).
+layouts, the fraction of moves one step closer to the goal that get a positive Eq. 5 reward, and
+the mean clipped f at the goal-reached state s_T, the agent on its goal).
 
     python data/diagnostics/navigation/where_it_fails.py RUN_DIR [RUN_DIR ...] [--episodes 1000]
 
@@ -44,9 +45,12 @@ def episodes(model, episodes: int, seed: int, deterministic: bool = False) -> di
 
 
 @torch.no_grad()
-def proximity_quality(ensemble: ProximityEnsemble, goal_cells: np.ndarray, layouts: int = 40) -> tuple[float, float]:
-    """Correlation of the final ensemble mean with 0.95^d, and P(clipped f rises | one step closer)."""
-    predicted, ideal, rises = [], [], []
+def proximity_quality(
+    ensemble: ProximityEnsemble, goal_cells: np.ndarray, layouts: int = 40
+) -> tuple[float, float, float]:
+    """Correlation of the final ensemble mean with 0.95^d, P(clipped f rises | one step closer) and
+    the mean clipped f at the goal-reached state."""
+    predicted, ideal, rises, at_goal = [], [], [], []
     rng = np.random.default_rng(1)
     for layout in range(layouts):
         doors, _, _ = nav.sample_layouts(np.array([layout]), np.array([7]), np.arange(nav.NUM_ROOM_CELLS))
@@ -57,6 +61,7 @@ def proximity_quality(ensemble: ProximityEnsemble, goal_cells: np.ndarray, layou
         d = shortest_distances(walls[None], goal[None])[0][cells[:, 0], cells[:, 1]]
         predicted.append(f)
         ideal.append(0.95**d)
+        at_goal.append(f[d == 0].mean())
         value = {tuple(c): (fi, di) for c, fi, di in zip(cells, f, d)}
         for (r, c), (fi, di) in value.items():  # every move to a neighbour one step closer
             for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
@@ -64,7 +69,7 @@ def proximity_quality(ensemble: ProximityEnsemble, goal_cells: np.ndarray, layou
                 if nxt is not None and nxt[1] == di - 1:
                     rises.append(nxt[0] > fi)
     correlation = np.corrcoef(np.concatenate(predicted), np.concatenate(ideal))[0, 1]
-    return float(correlation), float(np.mean(rises))
+    return float(correlation), float(np.mean(rises)), float(np.mean(at_goal))
 
 
 def main() -> None:
@@ -76,9 +81,9 @@ def main() -> None:
     print(
         "| run | all | start and goal covered | goal covered, start not | goal held out | "
         "distance <= 10 | 11-20 | > 20 | f vs 0.95^d: corr. covered / held out | P(f rises when closer) "
-        "covered / held out |"
+        "covered / held out | f at s_T covered / held out |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for run in args.runs:
         result = load_trained(run)
         e = episodes(result.model, args.episodes, result.config.seed)
@@ -98,7 +103,8 @@ def main() -> None:
         print(
             f"| `{run}` | "
             + " | ".join(f"{s[g].mean():.3f} (n={g.sum()})" for g in groups)
-            + f" | {quality[0][0]:.2f} / {quality[1][0]:.2f} | {quality[0][1]:.2f} / {quality[1][1]:.2f} |"
+            + f" | {quality[0][0]:.2f} / {quality[1][0]:.2f} | {quality[0][1]:.2f} / {quality[1][1]:.2f}"
+            + f" | {quality[0][2]:.2f} / {quality[1][2]:.2f} |"
         )
 
 
