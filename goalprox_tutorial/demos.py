@@ -49,8 +49,8 @@ from goalprox_tutorial.experts import (
 from goalprox_tutorial.tasks import check_knob, fetch, get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
-ANT_EXPERT = PACKAGE_ROOT / "data" / "experts" / "ant_reach"  # a finished task-reward run (README: the experts)
-HAND_EXPERT = PACKAGE_ROOT / "data" / "experts" / "hand_rotate"  # a finished ddpg-her run (README: the experts)
+ANT_EXPERT = PACKAGE_ROOT / "data" / "experts" / "ant_reach"  # a finished task-reward run (data/README.md)
+HAND_EXPERT = PACKAGE_ROOT / "data" / "experts" / "hand_rotate"  # a finished ddpg-her run (data/README.md)
 TRAINED_EXPERTS = {"ant_reach": ANT_EXPERT, "hand_rotate": HAND_EXPERT}  # the tasks whose expert is a trained policy
 ARRAYS_FILE = "demos.npz"
 METADATA_FILE = "metadata.json"

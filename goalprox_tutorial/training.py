@@ -320,7 +320,7 @@ def trained_expert(run_dir: str | os.PathLike) -> tuple[Callable[[np.ndarray], n
         raise FileNotFoundError(
             f"no trained expert at {run_dir} (final.json missing); train one with python -m goalprox_tutorial "
             f"train --task ant_reach --method task-reward --noise 0 (ANT REACH) or --task hand_rotate --method "
-            f"ddpg-her --noise 0 (HAND ROTATE), --out {run_dir} (README: the experts)"
+            f"ddpg-her --noise 0 (HAND ROTATE), --out {run_dir} (data/README.md: the experts)"
         )
     trained = load_trained(run_dir)
     final = json.loads((run_dir / "final.json").read_text())
