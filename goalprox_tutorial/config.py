@@ -36,6 +36,7 @@ PROXIMITY_HEADS = ("paper", "code")
 LABEL_KINDS = ("exp", "linear")
 PRECISIONS = ("fp32", "bf16")
 PROXIMITY_LOSSES = ("regression", "ranking")
+DISCRIMINATOR_INPUTS = ("policy", "expert", "raw")  # DiscriminatorConfig.inputs
 ACTIVATIONS = ("tanh", "relu")  # of the DDPG networks (goalgail, her)
 SEED_LIMIT = 2**31 // 10_000  # a run resets its environments with seed * 10_000, which must fit in 32 bits
 
@@ -113,9 +114,14 @@ class DiscriminatorConfig:
     lr: float = 1e-4  # Adam's learning rate
     batch_size: int = 32  # agent transitions per step, with as many expert ones
     spectral_norm: bool = False  # on every layer (Figure 10)
-    # D reads its inputs standardised by the expert inputs' mean and std, clipped to [-10, 10], as
-    # the policy reads normalised states (the authors' D read the policy's normalised states)
-    standardize_inputs: bool = False
+    # the states D reads: "policy" = normalised as the policy normalises its own input when D is called (the
+    # policy's running mean and std, clipped to [-10, 10]; the actions stay as they are), the authors' GAIL,
+    # GAIfO and GAIfO-s (--gail-state-norm on their normalised environment) and the default of the vector
+    # tasks (presets.TASK_DEFAULTS); "expert" = standardised by the expert inputs' fixed mean and std, clipped
+    # to [-10, 10] (preset "standardized-inputs"); "raw" = as they are (NAVIGATION's 0/1 planes; preset
+    # "raw-inputs" elsewhere). A GAIfO-s, GAIfO or GAIL config.json without this field reads as what it ran
+    # (experiments.config_from_json): "expert" where its standardize_inputs was true, else "raw"
+    inputs: str = "raw"
 
 
 @dataclass(frozen=True)
@@ -428,6 +434,12 @@ class TrainConfig:
             raise ValueError(
                 "proximity.action_input needs proximity.agent_data='acted' (the actions of the states acted in)"
             )
+        policy_inputs = self.discriminator.inputs == "policy"
+        if self.method in DISCRIMINATOR_METHODS and policy_inputs and not self.policy.normalize_obs:
+            raise ValueError(
+                "discriminator.inputs='policy' reads the policy's running state statistics, which "
+                "policy.normalize_obs=False does not keep; use 'raw' or 'expert'"
+            )
         if self.goalgail.clip_targets:  # its reward adds log D, so its Q is not in [0, 1]
             raise ValueError(
                 "goalgail.clip_targets must be False: [0, 1] is the range of Q of reached(s') alone, "
@@ -466,6 +478,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "proximity.agent_data": AGENT_DATA,
     "proximity.label_kind": LABEL_KINDS,
     "discriminator.encoder": ENCODERS,
+    "discriminator.inputs": DISCRIMINATOR_INPUTS,
     "bco.inverse_encoder": ENCODERS,
     "goalgail.activation": ACTIVATIONS,
     "her.activation": ACTIVATIONS,

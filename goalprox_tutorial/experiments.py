@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from goalprox_tutorial.config import (  # noqa: F401 (re-exported)
+    DISCRIMINATOR_METHODS,
     METHOD_SECTIONS,
     METHODS,
     SECTIONS,
@@ -28,6 +29,7 @@ from goalprox_tutorial.config import (  # noqa: F401 (re-exported)
     TrainConfig,
     setting_name,
 )
+from goalprox_tutorial.presets import TASK_DEFAULTS
 from goalprox_tutorial.tasks import get_task
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
@@ -310,8 +312,11 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     versions just before the setting existed) where its ``policy.normalize_obs`` is on, and as the
     default where it is off (no statistics, so the order cannot matter: the migration invents no
     difference),
-    ``proximity.step_penalty``: without it, 0 (as every run before it had), and ANT REACH's
-    ``marker_noise``: without it, True (the noise was on the goal marker too)."""
+    ``proximity.step_penalty``: without it, 0 (as every run before it had), ANT REACH's
+    ``marker_noise``: without it, True (the noise was on the goal marker too), and
+    ``discriminator.inputs``: without it, a GAIfO-s, GAIfO or GAIL file reads as what it ran, "expert"
+    where its ``discriminator.standardize_inputs`` was true, else "raw"; another method's (D does not
+    enter it) as its task's default."""
     values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
     values.update({name: {} for name in SECTIONS})
     run_fields = {f.name for f in dataclasses.fields(TrainConfig)} - set(SECTIONS)
@@ -331,4 +336,13 @@ def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     # an ANT REACH file from before marker_noise had the noise on the goal marker too
     if values["settings_of"] == "ant_reach":
         values.setdefault("marker_noise", True)
+    # a file from before discriminator.inputs: its D read raw states, or states standardised by the
+    # expert's statistics where standardize_inputs was true (the field it replaced)
+    if "inputs" not in values["discriminator"]:
+        standardized = recorded_settings(saved).get("discriminator.standardize_inputs", False)
+        if standardized or values.get("method", TrainConfig.method) in DISCRIMINATOR_METHODS:
+            values["discriminator"]["inputs"] = "expert" if standardized else "raw"
+        else:
+            task_default = TASK_DEFAULTS.get(values["settings_of"], {}).get("discriminator", {})
+            values["discriminator"]["inputs"] = task_default.get("inputs", "raw")
     return TrainConfig.from_dict(values)

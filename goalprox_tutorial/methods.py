@@ -24,6 +24,7 @@ from goalprox_tutorial.baselines.oracle import BFSOracleReward, TaskReward
 from goalprox_tutorial.baselines.sqil import train_sqil
 from goalprox_tutorial.config import DISCRIMINATOR_METHODS, PPO_METHODS, TrainConfig
 from goalprox_tutorial.demos import Demonstrations
+from goalprox_tutorial.ppo import ActorCritic
 from goalprox_tutorial.proximity_variants import make_goal_proximity
 from goalprox_tutorial.rollouts import RewardSource
 from goalprox_tutorial.runs import TrainResult
@@ -38,9 +39,17 @@ TRAINERS = {
 }
 
 
-def make_reward_source(config: TrainConfig, demos: Demonstrations | None, generator: torch.Generator) -> RewardSource:
+def make_reward_source(
+    config: TrainConfig,
+    demos: Demonstrations | None,
+    generator: torch.Generator,
+    policy: ActorCritic | None = None,
+) -> RewardSource:
     """The reward source of ``config.method``, given only its own settings: goal proximity, a
-    discriminator, the bfs-oracle or the task's own reward (these two need no ``demos``)."""
+    discriminator, the bfs-oracle or the task's own reward (these two need no ``demos``). A
+    discriminator with ``discriminator.inputs="policy"`` reads its states through the running
+    statistics of ``policy`` (the run's, ``training.make_learner``), shared; without one, through
+    a fresh policy's."""
     num_actions = get_task(config.task).num_actions
     if config.method == "goalprox":
         return make_goal_proximity(
@@ -56,8 +65,9 @@ def make_reward_source(config: TrainConfig, demos: Demonstrations | None, genera
     if config.method == "task-reward":
         return TaskReward(config.task, config.state_layout)
     if config.method in DISCRIMINATOR_METHODS:
+        policy_stats = None if policy is None else policy.obs_rms
         return DiscriminatorReward(
-            demos, config.method, config.discriminator, generator, num_actions, config.cut_agent_at_goal
+            demos, config.method, config.discriminator, generator, num_actions, config.cut_agent_at_goal, policy_stats
         )
     raise ValueError(f"unknown method {config.method!r}; expected one of {list(PPO_METHODS)}")
 

@@ -22,10 +22,14 @@ from typing import Any
 # the rollout was collected with, bounds the whole change of the policy, the statistics' shift
 # included; updated after the update, that shift escapes the clip and goal proximity fails on FETCH
 # more often (evidence: data/diagnostics/fetch_push/obs_stats_order/).
+# The discriminators of GAIfO-s, GAIfO and GAIL read the states as the policy reads them, normalised by
+# its running statistics (discriminator.inputs "policy"), as the authors' code ran them (their
+# --gail-state-norm, on by default, reads their environment's normalised states); on FETCH PUSH the
+# inputs' scale decides how well they do (README: the raw and the expert-standardised inputs).
 _CONTINUOUS: dict[str, Any] = {
     "policy": {"normalize_obs": True},
     "proximity": {"batch_size": 128, "online_samples": 4096, "delta": 0.95},
-    "discriminator": {"batch_size": 128},
+    "discriminator": {"batch_size": 128, "inputs": "policy"},
     "ppo": {"learning_rate": 3e-4, "epochs": 10, "minibatches": 32, "entropy_coef": 0.001},
 }
 _FETCH: dict[str, Any] = {
@@ -82,6 +86,9 @@ PRESET_TASKS = {  # others: every task
     "authors-state": ("fetch_push", "fetch_pick"),
     "no-step-penalty": ("hand_rotate",),
     "marker-noise": ("ant_reach",),
+    "raw-inputs": tuple(TASK_DEFAULTS),  # the vector tasks: NAVIGATION's D reads its 0/1 planes as they are
+    "spectral-norm-raw-inputs": tuple(TASK_DEFAULTS),
+    "marker-noise-raw-inputs": ("ant_reach",),
 }
 PRESETS: dict[str, dict[str, Any]] = {
     "no-online": {"proximity": {"online_update": False}},  # offline proximity only: Eq. 1, never Eq. 2
@@ -93,8 +100,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     "spectral-norm": {"discriminator": {"spectral_norm": True}},  # D's layers spectrally normalised (Figure 10)
     # a Lipschitz bound is relative to the inputs' scale: spectral norm on standardised inputs, and
     # the control without it (on FETCH's raw states, in metres, D with spectral norm cannot separate)
-    "spectral-norm-standardized": {"discriminator": {"spectral_norm": True, "standardize_inputs": True}},
-    "standardized-inputs": {"discriminator": {"standardize_inputs": True}},
+    "spectral-norm-standardized": {"discriminator": {"spectral_norm": True, "inputs": "expert"}},
+    "standardized-inputs": {"discriminator": {"inputs": "expert"}},  # by the expert's fixed mean and std
+    # D on the raw states, as every GAIfO-s, GAIfO and GAIL run on the vector tasks was before their
+    # default became the policy's normalised states (NAVIGATION's default), with spectral norm, on ANT
+    # with the marker noise
+    "raw-inputs": {"discriminator": {"inputs": "raw"}},
+    "spectral-norm-raw-inputs": {"discriminator": {"spectral_norm": True, "inputs": "raw"}},
+    "marker-noise-raw-inputs": {"marker_noise": True, "discriminator": {"inputs": "raw"}},
     "authors-state": {"state_layout": "authors"},  # FETCH: fetch.AUTHORS_STATE_LAYOUT, its own demonstrations
     "no-step-penalty": {"proximity": {"step_penalty": 0.0}},  # HAND: Eq. 5 alone, without the authors' 0.005 per step
     "marker-noise": {"marker_noise": True},  # ANT: the noise on the goal marker's pose too (the authors' code)

@@ -149,8 +149,9 @@ class Learner:
 
 
 def make_learner(config: TrainConfig, generator: torch.Generator, reward_source: RewardSource | None = None) -> Learner:
-    """Env -> policy -> reward source (``make_reward_source`` unless one is given) -> optimiser,
-    in this order (the order fixes the random numbers of a seed)."""
+    """Env -> policy -> reward source (``make_reward_source`` unless one is given; a discriminator
+    on the policy's normalised states shares its statistics) -> optimiser, in this order (the order
+    fixes the random numbers of a seed)."""
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     model = policy_network(config)
@@ -158,7 +159,7 @@ def make_learner(config: TrainConfig, generator: torch.Generator, reward_source:
         model.load_state_dict(initial_policy(config))
     if reward_source is None:
         demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
-        reward_source = make_reward_source(config, demos, generator)
+        reward_source = make_reward_source(config, demos, generator, policy=model)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
     normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else RawRewards()
     return Learner(config, env, obs, model, optimizer, reward_source, normalizer, generator)
@@ -295,12 +296,7 @@ def load_trained(run_dir: str | os.PathLike) -> TrainResult:
     directory = Path(run_dir)
     checkpoint = load_checkpoint(directory)  # first: a clear error for an unfinished run
     config = config_from_json(json.loads((directory / "config.json").read_text()))
-    source = RewardSource()
-    if config.method in PPO_METHODS:
-        demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
-        source = make_reward_source(config, demos, torch.Generator().manual_seed(config.seed))
-        source.load_state_dict(checkpoint.get("reward_source", {}))
-    elif config.method not in ("bc", "bco", "goalgail", "ddpg-her"):
+    if config.method not in (*PPO_METHODS, "bc", "bco", "goalgail", "ddpg-her"):
         raise ValueError(
             f"load_trained rebuilds PPO methods, BC, BCO, GoalGAIL and DDPG + HER; {directory} holds a "
             f"{config.method} run"
@@ -308,6 +304,11 @@ def load_trained(run_dir: str | os.PathLike) -> TrainResult:
     model = ddpg_actor(config) if config.method in ("goalgail", "ddpg-her") else policy_network(config)
     model.load_state_dict(checkpoint["policy"])
     model.eval()
+    source = RewardSource()
+    if config.method in PPO_METHODS:  # a discriminator on the policy's normalised states reads its final statistics
+        demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
+        source = make_reward_source(config, demos, torch.Generator().manual_seed(config.seed), policy=model)
+        source.load_state_dict(checkpoint.get("reward_source", {}))
     return TrainResult(model, source, read_metrics(directory), config)
 
 

@@ -204,11 +204,11 @@ def test_standardized_inputs_reach_the_discriminator_at_the_experts_unit_scale(s
 
     demos = load_demos(DEMOS_ROOT / "fetch_push_noise1.0", task="fetch_push")
     seen = []
-    for standardize in (False, True):
+    for inputs in ("raw", "expert"):
         config = TrainConfig.for_task(
             "fetch_push",
             method="gaifo-s",
-            discriminator={"spectral_norm": spectral_norm, "standardize_inputs": standardize},
+            discriminator={"spectral_norm": spectral_norm, "inputs": inputs},
         )
         source = make_reward_source(config, demos, torch.Generator().manual_seed(0))
         hook = source.network.register_forward_pre_hook(lambda _, args: seen.append(args[0].clone()))
@@ -216,7 +216,7 @@ def test_standardized_inputs_reach_the_discriminator_at_the_experts_unit_scale(s
         source.logits(source.expert_inputs + 1e3)  # far off the expert's states: clipped at 10 stds
         hook.remove()
     raw, raw_far, standardized, far = seen
-    torch.testing.assert_close(raw, expert_transitions(demos).next_states)  # off by default: raw states
+    torch.testing.assert_close(raw, expert_transitions(demos).next_states)  # "raw": the states as they are
     varying = raw.std(0) > 1e-6  # two goal coordinates are constant: they stay 0
     torch.testing.assert_close(standardized.mean(0), torch.zeros(raw.shape[1]), atol=1e-3, rtol=0)
     torch.testing.assert_close(  # within 1%: the 1e-8 added to the variance shows on a 1-mm spread

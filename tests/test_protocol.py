@@ -317,12 +317,29 @@ def test_the_standardized_presets_change_d_and_nothing_else():
     for task in ("navigation", "fetch_push"):
         base = _flat(TrainConfig.for_task(task))
         for preset, fields in [
-            ("spectral-norm-standardized", {"discriminator.spectral_norm", "discriminator.standardize_inputs"}),
-            ("standardized-inputs", {"discriminator.standardize_inputs"}),
+            ("spectral-norm-standardized", {"discriminator.spectral_norm", "discriminator.inputs"}),
+            ("standardized-inputs", {"discriminator.inputs"}),
         ]:
             variant = _flat(TrainConfig.for_task(task, preset=preset))
             assert {k for k, v in base.items() if variant[k] != v} == {*fields, "variant"}
-            assert all(variant[field] is True for field in fields)
+            assert variant["discriminator.inputs"] == "expert"
+            assert variant["discriminator.spectral_norm"] is (preset == "spectral-norm-standardized")
+
+
+def test_the_raw_input_presets_change_d_s_inputs_on_the_vector_tasks_and_nothing_else():
+    for task in ("maze2d", "fetch_push", "ant_reach"):
+        base = _flat(TrainConfig.for_task(task))
+        assert base["discriminator.inputs"] == "policy"
+        for preset, fields in [
+            ("raw-inputs", {"discriminator.inputs"}),
+            ("spectral-norm-raw-inputs", {"discriminator.inputs", "discriminator.spectral_norm"}),
+        ]:
+            variant = _flat(TrainConfig.for_task(task, preset=preset))
+            assert {k for k, v in base.items() if variant[k] != v} == {*fields, "variant"}
+            assert variant["discriminator.inputs"] == "raw"
+    base = _flat(TrainConfig.for_task("ant_reach"))
+    variant = _flat(TrainConfig.for_task("ant_reach", preset="marker-noise-raw-inputs"))
+    assert {k for k, v in base.items() if variant[k] != v} == {"marker_noise", "discriminator.inputs", "variant"}
 
 
 def test_no_online_update_keeps_the_offline_function():

@@ -1,6 +1,7 @@
 """An interrupted run resumes where it stopped, to the same numbers as one never stopped
-(resume.py): NAVIGATION goalprox and GAIfO-s, FETCH PUSH goalprox (MuJoCo); a resume file of
-another config or commit, or a broken one, starts the run over."""
+(resume.py): NAVIGATION goalprox and GAIfO-s, MAZE2D GAIfO-s (D on the policy's normalised
+states), FETCH PUSH goalprox (MuJoCo); a resume file of another config or commit, or a broken one,
+starts the run over."""
 
 from __future__ import annotations
 
@@ -51,14 +52,23 @@ def fetch_config():
     )
 
 
+def maze2d_gaifo_config():
+    """GAIfO-s on MAZE2D: D reads the policy's normalised states, whose statistics the policy's state holds."""
+    small = {"num_envs": 4, "num_steps": 16, "eval_interval": 1, "eval_episodes": 4, "torch_threads": 1}
+    return training.TrainConfig.for_task(
+        "maze2d", method="gaifo-s", total_steps=4 * 16 * 4, seed=2, discriminator={"batch_size": 16}, **small
+    )
+
+
 @pytest.mark.parametrize(
     "config",
     [
         tiny_config(TINY, total_steps=8 * 16 * 6, eval_interval=2, seed=1),
         tiny_config(TINY, method="gaifo-s", total_steps=8 * 16 * 4, seed=2),
+        maze2d_gaifo_config(),
         pytest.param(fetch_config(), marks=pytest.mark.slow),
     ],
-    ids=["goalprox", "gaifo-s", "fetch_push"],
+    ids=["goalprox", "gaifo-s", "maze2d-gaifo-s-policy-inputs", "fetch_push"],
 )
 def test_an_interrupted_run_resumes_to_the_numbers_of_an_uninterrupted_one(tmp_path, config):
     steps = config.num_envs * config.num_steps

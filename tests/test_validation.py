@@ -195,6 +195,28 @@ def test_a_config_file_from_before_the_statistics_order_setting_reads_as_the_ord
     assert config_from_json(saved).policy.obs_stats_update == "after_update"
 
 
+def test_a_discriminator_file_from_before_the_inputs_setting_reads_as_the_inputs_it_ran():
+    saved = TrainConfig.for_task("fetch_push", method="gaifo-s").to_dict()
+    assert config_from_json(saved).discriminator.inputs == "policy"  # a file with the field reads as it says
+    del saved["discriminator"]["inputs"]  # before the setting D read raw states ...
+    assert config_from_json(saved).discriminator.inputs == "raw"
+    saved["discriminator"]["standardize_inputs"] = True  # ... or, with the field it replaced, the expert's standardised
+    assert config_from_json(saved).discriminator.inputs == "expert"
+    results = ROOT / "data" / "results" / "fetch_push" / "noise1.75"
+    for run, inputs in (("gaifo-s", "raw"), ("gail", "raw"), ("gaifo+standardized-inputs", "expert")):
+        committed = json.loads((results / run / "seed0" / "config.json").read_text())
+        assert "inputs" not in committed["discriminator"] and config_from_json(committed).discriminator.inputs == inputs
+
+
+def test_a_file_of_a_method_without_d_reads_the_discriminator_inputs_as_today_s_default():
+    """D does not enter goal proximity, BC, ...: the migration invents no difference (notebook 04 compares
+    the committed MAZE2D and FETCH goal proximity runs with today's configuration)."""
+    for task in ("maze2d", "fetch_push", "navigation"):
+        saved = TrainConfig.for_task(task).to_dict()
+        del saved["discriminator"]["inputs"]
+        assert config_from_json(saved) == TrainConfig.for_task(task)
+
+
 def test_without_normalisation_a_file_without_the_statistics_order_reads_as_today_s_default():
     """NAVIGATION's states are not normalised: there are no statistics, the order cannot matter, and
     the migration invents no difference (notebooks 03 and 03b compare the committed runs with today's)."""

@@ -28,11 +28,23 @@ Settings, and why:
 - GAIfO-s scores s' rather than s: the action is then rewarded for the state it leads to, and
   reaching the goal (every demonstration's last state) is rewarded, as Eq. 5 rewards f(s').
   D is trained on the states it scores: expert s_1..s_T against the agent's s'.
+- D's inputs (``discriminator.inputs``): on the vector tasks (the default "policy") every state D reads,
+  the expert's and the agent's alike, is normalised as the policy normalises its own input, by the
+  policy's running mean and std (``ppo.RunningMeanStd.normalize``, clipped to [-10, 10]); GAIL's
+  actions stay as they are. So the authors' code ran GAIL, GAIfO and GAIfO-s (``--gail-state-norm``,
+  on by default: D read their normalised environment's states; their GoalGAIL did not). D shares the
+  policy's statistics object and reads them when it is called (``protocol.Protocol`` says when they
+  take in a rollout): with the default order (``policy.obs_stats_update="before_update"``, the
+  reward source updated after PPO) the rewards of a rollout, PPO's update on it and D's update all
+  see the statistics that have taken in that rollout; with "after_update" the rewards (and PPO's
+  update) see those the rollout was collected with, and D's update, after PPO, those that have taken
+  it in (the next rollout's). "expert" standardises D's inputs by the expert inputs' fixed mean and
+  std (clipped to [-10, 10]), "raw" leaves them as they are (NAVIGATION's 0/1 planes; its policy
+  keeps no statistics).
 - Spectral normalisation (Miyato et al. 2018) of every layer with ``discriminator.spectral_norm=True`` (the
   paper's Figure 10); off by default, as in its main results. It bounds how fast the logit can
   change with the input, so its effect depends on the inputs' scale: on FETCH's raw states (metres)
-  D can then barely separate expert from agent; ``discriminator.standardize_inputs=True`` has D read
-  its inputs standardised by the expert inputs' mean and std (off by default: D reads raw states).
+  D can then barely separate expert from agent.
 - PPO, reward normalisation, budget and evaluation are goal proximity's (``TrainConfig``), so
   only the reward differs. So is the agent data: with ``cut_agent_at_goal`` (MAZE2D, whose
   episodes go on at the goal) D trains on agent transitions only up to the episode's first success.
@@ -49,13 +61,14 @@ from torch import nn
 from torch.nn.utils.parametrizations import spectral_norm
 
 from goalprox_tutorial.baselines.common import expert_transitions, stack_pairs
-from goalprox_tutorial.config import DiscriminatorConfig
+from goalprox_tutorial.config import DISCRIMINATOR_INPUTS, DiscriminatorConfig
 from goalprox_tutorial.demos import Demonstrations
 from goalprox_tutorial.networks import EnsembleLinear, EnsembleNetwork, in_chunks, with_actions
 from goalprox_tutorial.ppo import RunningMeanStd
 from goalprox_tutorial.rollouts import RewardSource, Rollout
 
 USES_ACTIONS = {"gaifo-s": False, "gaifo": False, "gail": True}
+STATES_READ = {"gaifo-s": 1, "gaifo": 2, "gail": 1}  # the states in D's input: s', (s, s'), s (then a)
 
 
 def discriminator_inputs(
@@ -104,10 +117,16 @@ class DiscriminatorReward(RewardSource):
         generator: torch.Generator,
         num_actions: int = 0,
         cut_agent_at_goal: bool = True,
+        policy_stats: RunningMeanStd | None = None,
     ) -> None:
-        """``num_actions``: the task's number of actions (the one-hot width of discrete actions in GAIL's D(s, a))."""
+        """``num_actions``: the task's number of actions (the one-hot width of discrete actions in GAIL's D(s, a)).
+        ``policy_stats``: the policy's running state statistics (``ActorCritic.obs_rms``), which
+        ``config.inputs="policy"`` reads, shared, not copied; without them, a fresh policy's (mean 0,
+        variance 1), which nothing updates."""
         if method not in USES_ACTIONS:
             raise ValueError(f"unknown discriminator method {method!r}; expected one of {list(USES_ACTIONS)}")
+        if config.inputs not in DISCRIMINATOR_INPUTS:
+            raise ValueError(f"unknown discriminator inputs {config.inputs!r}; expected one of {DISCRIMINATOR_INPUTS}")
         self.method, self.config, self.generator = method, config, generator
         self.cut_agent_at_goal = cut_agent_at_goal
         if not USES_ACTIONS[self.method]:
@@ -128,17 +147,35 @@ class DiscriminatorReward(RewardSource):
         )
         if config.spectral_norm:
             spectral_normalize(self.network)
-        self.input_stats = None  # standardize_inputs: the expert inputs' mean and variance, fixed
-        if config.standardize_inputs:
+        self.input_stats = None  # inputs "expert": the expert inputs' mean and variance, fixed
+        if config.inputs == "expert":
             self.input_stats = RunningMeanStd(input_shape, epsilon=0.0)
             self.input_stats.update(self.expert_inputs)
+        self.policy_stats = None  # inputs "policy": the policy's running state statistics, shared
+        if config.inputs == "policy":
+            self.policy_stats = RunningMeanStd(tuple(expert.states.shape[1:])) if policy_stats is None else policy_stats
         self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.lr, fused=True)
 
     def logits(self, inputs: torch.Tensor) -> torch.Tensor:
-        """log D - log(1 - D) for discriminator inputs (B, *input): (B,)."""
+        """log D - log(1 - D) for discriminator inputs (B, *input), raw as ``discriminator_inputs``
+        composes them: (B,). D's network reads them as ``config.inputs`` says."""
         if self.input_stats is not None:
             inputs = self.input_stats.normalize(inputs.float())  # clipped to [-10, 10]
+        elif self.policy_stats is not None:
+            inputs = self.normalized_as_the_policy(inputs)
         return self.network(inputs)[0].float()
+
+    def normalized_as_the_policy(self, inputs: torch.Tensor) -> torch.Tensor:
+        """``inputs`` (B, *input) with every state in them (GAIfO's s and s', GAIL's s) normalised
+        as the policy normalises its input now (``ActorCritic`` with ``normalize_obs``: its running
+        mean and std, clipped to [-10, 10]); GAIL's action part stays as it is. The states lie on
+        the last axis one after the other (``discriminator_inputs``), so this is the policy's
+        normalisation of each, then composed again."""
+        inputs = inputs.float()
+        width, count = self.policy_stats.mean.shape[-1], STATES_READ[self.method]
+        states = inputs[..., : count * width].unflatten(-1, (count, width)).movedim(-2, 1)  # (B, count, *state)
+        normalized = self.policy_stats.normalize(states).movedim(1, -2).flatten(-2)
+        return torch.cat([normalized, inputs[..., count * width :]], dim=-1)
 
     def agent_inputs(self, rollout: Rollout) -> torch.Tensor:
         """D's inputs for every transition of ``rollout``, (T * N, *input), with the true s'."""
