@@ -18,6 +18,11 @@ reference implementation they check against:
 
 Every module is importable from the top: ``import goalprox_tutorial as gp; gp.proximity``.
 
+Importing the package registers the six tasks with Gymnasium (``gymnasium.make("goalprox_tutorial/
+Navigation-v0", coverage=0.25)``, ``gymnasium.make_vec``: ``registration``); ``sb3`` puts the
+goal-proximity reward into Stable-Baselines3, ``minari_format`` writes and reads demonstrations as
+Minari datasets (both import their library only when used).
+
 Importing the package picks MuJoCo's headless renderer (``MUJOCO_GL=osmesa``, Debian's
 ``libosmesa6``) when no display and no ``MUJOCO_GL`` are set; set ``MUJOCO_GL=egl`` on a GPU.
 """
@@ -27,8 +32,12 @@ import os
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):  # before anything imports mujoco
     os.environ["MUJOCO_GL"] = "osmesa"
 
+from goalprox_tutorial import minari_format  # noqa: E402, F401  (load_demos reads Minari datasets)
 from goalprox_tutorial.demos import Demonstrations, collect_demos, load_demos  # noqa: E402
+from goalprox_tutorial.registration import register_tasks  # noqa: E402
 from goalprox_tutorial.tasks import TASKS, make_env, make_single_env  # noqa: E402
+
+register_tasks()  # gymnasium.make("goalprox_tutorial/Navigation-v0", coverage=0.25), ... (registration.py)
 
 __version__ = "0.1.0"
 
@@ -43,15 +52,18 @@ SUBMODULES = (
     "experiments",
     "experts",
     "exercises",
+    "minari_format",
     "modes",
     "networks",
     "plotting",
     "ppo",
     "proximity",
+    "registration",
     "rendering",
     "resume",
     "rollouts",
     "runs",
+    "sb3",
     "sweeps",
     "tasks",
     "training",

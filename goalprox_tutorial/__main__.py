@@ -63,6 +63,10 @@ def _command_line(argv: list[str]) -> str:
 
 def _demos(args: argparse.Namespace, argv: list[str]) -> None:
     start = time.perf_counter()
+    if args.format == "minari":  # a Minari dataset in --out/data (minari_format); refused before collecting
+        from goalprox_tutorial import minari_format
+
+        minari_format.check_target(args.out)
     num_demos = TASKS[args.task].num_demos if args.num_demos is None else args.num_demos
     expert = None  # the task's own
     if args.task in TRAINED_EXPERTS:  # a trained policy, the same for every batch
@@ -81,7 +85,7 @@ def _demos(args: argparse.Namespace, argv: list[str]) -> None:
             f"played {played} episodes, kept {kept} of {num_demos} ({time.perf_counter() - start:.0f} s)", flush=True
         ),
     )
-    directory = save_demos(demos, args.out)
+    directory = minari_format.save_minari(demos, args.out) if args.format == "minari" else save_demos(demos, args.out)
     print(
         f"wrote {len(demos)} demonstrations ({demos.num_transitions} transitions, mean length "
         f"{demos.lengths.mean():.1f}) to {directory} in {time.perf_counter() - start:.1f} s"
@@ -266,6 +270,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demos.add_argument("--max-steps", type=int, default=None, help="episode length (task default)")
     demos.add_argument("--out", required=True, help="directory to write demos.npz and metadata.json")
+    demos.add_argument(
+        "--format",
+        choices=("npz", "minari"),
+        default="npz",
+        help="npz: demos.npz + metadata.json (default); minari: a Minari dataset in OUT/data, read back by load_demos",
+    )
     demos.set_defaults(run=_demos)
 
     training = commands.add_parser("train", help="train one method (Algorithm 1 for goalprox and the discriminators)")

@@ -341,15 +341,24 @@ def _regenerate_hint(directory: Path) -> str:
     return f"its arrays are not committed; regenerate them with: {command} --out {directory}"
 
 
+# (holds(directory), read(directory, task)) of the other formats load_demos reads; minari_format adds Minari's
+OTHER_FORMATS: list[tuple[Callable[[Path], bool], Callable[[Path, str | None], Demonstrations]]] = []
+
+
 def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstrations:
     """Load the demonstration set in directory ``path`` (as written by ``save_demos``).
 
     With ``task`` the set must be for that task (and have its state shape). Raises
     ``FileNotFoundError`` for a missing set and ``DemoFileError`` (one line naming the file and,
     for bad content, the trajectory and step) for a truncated, corrupt, edited or mismatched one
-    (the checks: module docstring); never unpickles anything.
+    (the checks: module docstring); never unpickles anything. A set in another format is read by
+    that format's reader in ``OTHER_FORMATS``: a Minari dataset (``demos --format minari``) by
+    ``minari_format.load_minari``, with the same checks.
     """
     directory = Path(path)
+    for holds, read in OTHER_FORMATS:  # a Minari dataset (minari_format registers its reader)
+        if holds(directory):
+            return read(directory, task)
     hint = "make one with: python -m goalprox_tutorial demos --task ... --out DIR"
     if (directory / METADATA_FILE).is_file() and not (directory / ARRAYS_FILE).is_file():
         hint = _regenerate_hint(directory)  # a set whose arrays are not committed (too big): its command makes them
