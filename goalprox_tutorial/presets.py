@@ -25,7 +25,7 @@ from typing import Any
 # The discriminators of GAIfO-s, GAIfO and GAIL read the states as the policy reads them, normalised by
 # its running statistics (discriminator.inputs "policy"), as the authors' code ran them (their
 # --gail-state-norm, on by default, reads their environment's normalised states); on FETCH PUSH the
-# inputs' scale decides how well they do (README: the raw and the expert-standardised inputs).
+# inputs' scale decides how well they do (RESULTS.md: FETCH PUSH's variants; REPRODUCTION.md).
 _CONTINUOUS: dict[str, Any] = {
     "policy": {"normalize_obs": True},
     "proximity": {"batch_size": 128, "online_samples": 4096, "delta": 0.95},
