@@ -302,6 +302,7 @@ def _flat(config: TrainConfig) -> dict:
         ("spectral-norm", "discriminator", "spectral_norm", True),
         ("delta0.8", "proximity", "delta", 0.8),
         ("delta0.9", "proximity", "delta", 0.9),
+        ("delta0.95", "proximity", "delta", 0.95),
         ("delta0.99", "proximity", "delta", 0.99),
     ],
 )
@@ -309,7 +310,9 @@ def test_an_ablation_preset_changes_its_one_setting(preset, section, field, valu
     for task in ("navigation", "fetch_push"):
         base, variant = TrainConfig.for_task(task), TrainConfig.for_task(task, preset=preset)
         changed = {k for k, v in _flat(base).items() if _flat(variant)[k] != v}
-        assert changed == {f"{section}.{field}", "variant"} and variant.variant == preset
+        # a task whose default already has the value (NAVIGATION's delta 0.8, FETCH's 0.95) changes only the name
+        same = getattr(getattr(base, section), field) == value
+        assert changed == ({"variant"} if same else {f"{section}.{field}", "variant"}) and variant.variant == preset
         assert getattr(getattr(variant, section), field) == value
 
 
@@ -437,7 +440,7 @@ def test_without_bootstrapping_a_time_out_ends_the_return_as_a_goal_does(monkeyp
     assert all(torch.equal(m, d) for m, d in zip(seen["masks"], seen["dones"]))  # every end is terminal
 
 
-@pytest.mark.parametrize("preset", ["linear", "delta0.8", "delta0.99"])
+@pytest.mark.parametrize("preset", ["linear", "delta0.95", "delta0.99"])
 def test_a_label_preset_trains_on_its_labels(navigation_demos_25, preset):
     from goalprox_tutorial.proximity import proximity_labels
 
