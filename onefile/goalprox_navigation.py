@@ -48,7 +48,7 @@ class Settings:
     num_steps: int = 128  # steps of each per rollout: 4,096 transitions per update (Table 2)
     eval_interval: int = 10  # updates between evaluations
     eval_episodes: int = 200  # fixed evaluation episodes, the same every time
-    torch_threads: int = 0  # 0 = torch's default
+    torch_threads: int = 1  # as the package: the same numbers on every machine; 0 = torch's default
     out: str = ""  # directory for metrics.csv ("" = none)
     # PPO (Table 2)
     learning_rate: float = 1e-3
