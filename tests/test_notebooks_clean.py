@@ -56,3 +56,18 @@ def test_the_clean_check_catches_outputs_and_counts(tmp_path):
         dirty.write_text(json.dumps({**base, "cells": [{**code, **change}]}))
         with pytest.raises(AssertionError, match="not clean"):
             _check_clean(dirty)
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_no_number_from_a_run_is_typed_in_the_markdown(path):
+    """Numbers a run or a computation gives are printed by a code cell, not typed in the text, where they
+    would drift from what the notebook prints: no three-decimal number in any markdown cell."""
+    import re
+
+    typed = [
+        f"cell {index}: {', '.join(found)}"
+        for index, cell in enumerate(json.loads(path.read_text(encoding="utf-8"))["cells"])
+        if cell["cell_type"] == "markdown"
+        and (found := re.findall(r"(?<![\w.])\d+\.\d{3}(?!\d)", "".join(cell["source"])))
+    ]
+    assert not typed, f"{path.name} types numbers a code cell should print: " + "; ".join(typed)
