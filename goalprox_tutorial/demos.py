@@ -46,7 +46,7 @@ from goalprox_tutorial.experts import (
     maze_expert_actions,
     shortest_distances,
 )
-from goalprox_tutorial.tasks import check_knob, fetch, get_task, make_env
+from goalprox_tutorial.tasks import TaskSpec, check_knob, fetch, get_task, make_env
 
 FORMAT = "goalprox_tutorial.demos/1"
 ANT_EXPERT = PACKAGE_ROOT / "data" / "experts" / "ant_reach"  # a finished task-reward run (data/README.md)
@@ -345,6 +345,17 @@ def _regenerate_hint(directory: Path) -> str:
 OTHER_FORMATS: list[tuple[Callable[[Path], bool], Callable[[Path, str | None], Demonstrations]]] = []
 
 
+def demonstrated_task(where: Any, metadata: dict[str, Any], task: str | None) -> TaskSpec:
+    """The ``TaskSpec`` of a demonstration set's ``metadata["task"]``, checked to be ``task`` (None:
+    any); a ``DemoFileError`` naming ``where`` otherwise."""
+    if task is not None and metadata["task"] != task:
+        raise DemoFileError(f"{where} holds demonstrations for task {metadata['task']!r}, expected {task!r}")
+    try:
+        return get_task(metadata["task"])
+    except ValueError as error:
+        raise DemoFileError(f"{where}: {error}") from None
+
+
 def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstrations:
     """Load the demonstration set in directory ``path`` (as written by ``save_demos``).
 
@@ -375,12 +386,7 @@ def load_demos(path: str | os.PathLike, task: str | None = None) -> Demonstratio
     if missing:
         raise DemoFileError(f"{directory / METADATA_FILE} lacks {missing}")
     _check_metadata_types(directory / METADATA_FILE, metadata)
-    if task is not None and metadata["task"] != task:
-        raise DemoFileError(f"{directory} holds demonstrations for task {metadata['task']!r}, expected {task!r}")
-    try:
-        spec = get_task(metadata["task"])
-    except ValueError as error:
-        raise DemoFileError(f"{directory}: {error}") from None
+    spec = demonstrated_task(directory, metadata, task)
     try:
         archive = np.load(directory / ARRAYS_FILE, allow_pickle=False)
         if not isinstance(archive, np.lib.npyio.NpzFile):

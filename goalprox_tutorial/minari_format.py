@@ -218,12 +218,7 @@ def load_minari(path: str | os.PathLike, task: str | None = None) -> Demonstrati
     missing = [key for key in ("task", "params", "state_shape", "num_demos") if key not in metadata]
     if missing:
         raise DemoFileError(f"{data}: the {PACKAGE_KEY} metadata lacks {missing}")
-    if task is not None and metadata["task"] != task:
-        raise DemoFileError(f"{data} holds demonstrations for task {metadata['task']!r}, expected {task!r}")
-    try:
-        spec = get_task(metadata["task"])
-    except ValueError as error:
-        raise DemoFileError(f"{data}: {error}") from None
+    spec = demo_files.demonstrated_task(data, metadata, task)
     observations = [np.asarray(episode.observations) for episode in episodes]
     has_actions = bool(metadata.get("has_actions", True))
     actions = [np.asarray(episode.actions) for episode in episodes] if has_actions else None

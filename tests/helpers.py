@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -127,3 +128,40 @@ def tiny_config(base: dict, **overrides):
     from goalprox_tutorial.config import TrainConfig
 
     return TrainConfig.for_task("navigation", **overriding(base, **overrides))
+
+
+def load_recipe(name: str):
+    """The module ``recipes/<name>.py``, imported from its file (the recipes are scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "recipes" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def numbered_rollout(dones, success=None, states=None):
+    """A rollout of numbered states (T, N, 1): state (t, n) = 100 n + t, final states 1000 + 100 n + t.
+    ``success`` (T, N) marks the ends that reached the goal (terminated); the other ends time out. By
+    default every end reached its goal."""
+    import torch
+
+    from goalprox_tutorial.rollouts import Rollout
+
+    dones = torch.as_tensor(dones)
+    success = dones if success is None else torch.as_tensor(success)
+    steps, envs = dones.shape
+    if states is None:
+        states = (100 * torch.arange(envs)[None, :] + torch.arange(steps)[:, None]).float()[..., None]
+    index = torch.nonzero(dones)
+    return Rollout(
+        states=states,
+        actions=torch.zeros(steps, envs),
+        log_probs=torch.zeros(steps, envs),
+        terminated=dones & success,
+        truncated=dones & ~success,
+        final_states=(1000 + 100 * index[:, 1] + index[:, 0]).float()[:, None],
+        final_index=index,
+        last_states=states[-1],
+        after_goal=torch.zeros_like(dones),
+        success=success,
+    )

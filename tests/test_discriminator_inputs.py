@@ -24,14 +24,6 @@ from goalprox_tutorial.training import (
 STATE = 6  # MAZE2D's state: position, velocity, goal
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def maze2d(method: str, **overrides) -> TrainConfig:
     """A tiny MAZE2D run of ``method`` with today's defaults (D on the policy's normalised states)."""
     small = dict(num_envs=4, num_steps=16, eval_interval=1, eval_episodes=4, torch_threads=1, seed=3)

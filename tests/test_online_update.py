@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 from helpers import TINY as BASE
-from helpers import check_states, overriding, tiny_config
+from helpers import check_states, numbered_rollout, overriding, tiny_config
 
 from goalprox_tutorial import make_env
 from goalprox_tutorial.config import ProximityConfig, TrainConfig
@@ -20,30 +20,12 @@ TINY = overriding(BASE, total_steps=3 * 8 * 16)
 AGENT, GOAL = navigation.AGENT, navigation.GOAL
 
 
-def _rollout(dones, success):
-    """Numbered states (T, N, 1): state (t, n) = 100 n + t; final states 1000 + 100 n + t."""
-    dones, success = torch.as_tensor(dones), torch.as_tensor(success)
-    steps, envs = dones.shape
-    states = (100 * torch.arange(envs)[None, :] + torch.arange(steps)[:, None]).float()[..., None]
-    index = torch.nonzero(dones)
-    return Rollout(
-        states=states,
-        actions=torch.zeros(steps, envs),
-        log_probs=torch.zeros(steps, envs),
-        terminated=dones & success,
-        truncated=dones & ~success,
-        final_states=(1000 + 100 * index[:, 1] + index[:, 0]).float()[:, None],
-        final_index=index,
-        last_states=states[-1],
-        after_goal=torch.zeros_like(dones),
-        success=success,
-    )
-
-
 def test_finished_episodes_say_which_succeeded():
     collector = FinishedEpisodes()
     # env 0 reaches its goal at t=1; env 1 times out at t=2
-    rollout = _rollout([[False, False], [True, False], [False, True]], [[False, False], [True, False], [False, False]])
+    rollout = numbered_rollout(
+        [[False, False], [True, False], [False, True]], [[False, False], [True, False], [False, False]]
+    )
     released = collector.finished(rollout, torch.ones(3, 2, dtype=torch.bool))
     assert [(s[:, 0].tolist(), ok, final) for s, ok, final in released] == [
         ([0.0, 1.0, 1001.0], True, True),

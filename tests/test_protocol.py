@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 from helpers import TINY as BASE
-from helpers import overriding, tiny_config
+from helpers import numbered_rollout, overriding, tiny_config
 
 from goalprox_tutorial.config import SECTIONS
 from goalprox_tutorial.ppo import ActorCritic, PPOConfig, ppo_update
@@ -17,7 +17,6 @@ from goalprox_tutorial.proximity import ProximityEnsemble, ensemble_stats
 from goalprox_tutorial.training import (
     PRESETS,
     FinishedEpisodes,
-    Rollout,
     StateBuffer,
     TrainConfig,
     collect_rollout,
@@ -36,35 +35,13 @@ def tiny(**overrides) -> TrainConfig:
     return tiny_config(TINY, **overrides)
 
 
-def _rollout(dones, states=None):
-    """A rollout of numbered states (T, N, 1): state (t, n) = 100 n + t; final states 1000 + 100 n + t."""
-    dones = torch.as_tensor(dones)
-    steps, envs = dones.shape
-    if states is None:
-        states = (100 * torch.arange(envs)[None, :] + torch.arange(steps)[:, None]).float()[..., None]
-    index = torch.nonzero(dones)
-    finals = (1000 + 100 * index[:, 1] + index[:, 0]).float()[:, None]
-    return Rollout(
-        states=states,
-        actions=torch.zeros(steps, envs),
-        log_probs=torch.zeros(steps, envs),
-        terminated=dones,
-        truncated=torch.zeros_like(dones),
-        final_states=finals,
-        final_index=index,
-        last_states=states[-1],
-        after_goal=torch.zeros_like(dones),
-        success=dones,
-    )
-
-
 def test_finished_episodes_releases_whole_episodes_with_their_final_state():
     collector = FinishedEpisodes()
-    first = _rollout([[False, False], [False, True], [False, False]])
+    first = numbered_rollout([[False, False], [False, True], [False, False]])
     released = collector.add(first, torch.ones(3, 2, dtype=torch.bool))
     # env 1 ended at t=1: s_0, s_1 and its final state; env 0 and env 1's new episode are held
     assert released[:, 0].tolist() == [100.0, 101.0, 1101.0]
-    second = _rollout([[True, False], [False, False], [False, False]], states=first.states + 10)
+    second = numbered_rollout([[True, False], [False, False], [False, False]], states=first.states + 10)
     released = collector.add(second, torch.ones(3, 2, dtype=torch.bool))
     # env 0's episode: its three states from the first rollout, then s at t=0 here, then its final state
     assert released[:, 0].tolist() == [0.0, 1.0, 2.0, 10.0, 1000.0]

@@ -2,30 +2,19 @@
 on CartPole-v1, the goal-proximity reward on MountainCar-v0, a reward source of one's own in
 Algorithm 1."""
 
-import importlib.util
-import sys
-
 import numpy as np
 import pytest
 import torch
-from helpers import REPO_ROOT, TINY
+from helpers import TINY, load_recipe
 
 from goalprox_tutorial.proximity import GoalProximityReward
 from goalprox_tutorial.rollouts import evaluate_states
 from goalprox_tutorial.training import TrainConfig, collect_rollout, make_env
 
 
-def recipe(name: str):
-    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "recipes" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 def test_the_package_s_ppo_learns_cartpole():
-    curve = recipe("ppo_cartpole").train_cartpole(total_steps=40_000)
+    curve = load_recipe("ppo_cartpole").train_cartpole(total_steps=40_000)
     assert np.nanmean(curve[:3]) < 50  # a random policy balances ~20 steps
     assert np.nanmean(curve[-5:]) >= 200  # 500 is the most an episode can give
 
@@ -33,7 +22,7 @@ def test_the_package_s_ppo_learns_cartpole():
 @pytest.mark.slow  # pytest -m 'not slow' skips it (CI runs it)
 @pytest.mark.filterwarnings("ignore:.*precision lowered")
 def test_the_proximity_reward_drives_mountaincar_to_the_flag(monkeypatch):
-    mountaincar = recipe("proximity_mountaincar")
+    mountaincar = load_recipe("proximity_mountaincar")
     demos = mountaincar.expert_demos()
     flag = 2 * (0.5 + 1.2) / 1.8 - 1 - 1e-6  # x = 0.5 on [-1.2, 0.6], rescaled to [-1, 1]
     assert len(demos) == 20 and all(o[-1, 0] >= flag > o[-2, 0] for o in demos.observations)
@@ -45,7 +34,7 @@ def test_the_proximity_reward_drives_mountaincar_to_the_flag(monkeypatch):
 
 
 def test_a_reward_source_of_one_s_own_runs_in_algorithm_1():
-    own = recipe("own_reward_source")
+    own = load_recipe("own_reward_source")
     config = TrainConfig.for_task("navigation", **TINY, total_steps=3 * 8 * 16)
     result = own.train_with_potential(config)
     source = result.reward_source

@@ -5,14 +5,11 @@ runs Eq. 1 once and Eq. 2 on every rollout; ``recipes/sb3_goalprox.py`` runs sma
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from helpers import REPO_ROOT
+from helpers import load_recipe
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -171,17 +168,9 @@ def test_the_batched_vec_env_gives_sb3_s_episode_ends():
         sb3.BatchedVecEnv(gp.make_env("navigation", num_envs=2, autoreset_mode=gym.vector.AutoresetMode.DISABLED))
 
 
-def recipe(name: str):
-    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "recipes" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.parametrize("task", ["navigation", "maze2d"])
 def test_the_sb3_recipe_runs_small(task):
-    result = recipe("sb3_goalprox").train_sb3(
+    result = load_recipe("sb3_goalprox").train_sb3(
         small_config(task, total_steps=2 * 4 * 8, eval_episodes=8), eval_episodes=8, progress=False
     )
     assert result["steps"] == 2 * 4 * 8 and result["rollouts"] == 2
