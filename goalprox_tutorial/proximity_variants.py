@@ -201,18 +201,26 @@ class OwnOnlineLearningRate:
         return logs
 
 
+# the order the mixins go in front of GoalProximityReward
+MIXINS = (
+    NoOnlineUpdate,
+    RankingLoss,
+    ActionInput,
+    WithSuccess,
+    WholeEpisodes,
+    ExpertWithoutReplacement,
+    OwnOnlineLearningRate,
+)
+
+
 def variant_mixins(config: ProximityConfig) -> tuple[type, ...]:
-    """The mixins ``config`` asks for, in the order they go in front of ``GoalProximityReward``."""
-    agent_data = WithSuccess if config.with_success else WholeEpisodes if config.agent_data == "episodes" else None
-    chosen = (
-        NoOnlineUpdate if not config.online_update else None,
-        RankingLoss if config.loss == "ranking" else None,
-        ActionInput if config.action_input else None,
-        agent_data,
-        ExpertWithoutReplacement if not config.expert_sample_replacement else None,
-        OwnOnlineLearningRate if config.online_lr else None,
-    )
-    return tuple(mixin for mixin in chosen if mixin is not None)
+    """The mixins ``config`` asks for: those whose first HANDLES setting it sets away from the paper's
+    (``GoalProximityReward.PAPER``), in ``MIXINS``' order. ``WithSuccess`` takes care of
+    ``agent_data`` too, so with it ``WholeEpisodes`` is not needed."""
+    differs = {name for name, paper in GoalProximityReward.PAPER.items() if getattr(config, name) != paper}
+    if "with_success" in differs:
+        differs.discard("agent_data")
+    return tuple(mixin for mixin in MIXINS if mixin.HANDLES[0] in differs)
 
 
 _CLASSES: dict[tuple[type, ...], type] = {}
