@@ -35,6 +35,7 @@ AGENT_DATA = ("acted", "episodes")
 PROXIMITY_HEADS = ("paper", "code")
 LABEL_KINDS = ("exp", "linear")
 PRECISIONS = ("fp32", "bf16")
+DEVICES = ("cpu", "auto", "cuda")  # TrainConfig.device; runs.resolve_device picks the torch.device
 PROXIMITY_LOSSES = ("regression", "ranking")
 DISCRIMINATOR_INPUTS = ("policy", "expert", "raw")  # DiscriminatorConfig.inputs
 ACTIVATIONS = ("tanh", "relu")  # of the DDPG networks (goalgail, her)
@@ -300,6 +301,10 @@ class TrainConfig:
     # on every machine (a thread count changes the rounding) and a busy machine slows a run instead of
     # stalling it; 0 = keep torch's setting (one per core), faster alone on a machine with many cores
     torch_threads: int = 1
+    # where the networks and every update run: "cpu" (the default: the same numbers on every machine, and what
+    # a config.json without this field ran on), "cuda" (an error where there is none) or "auto" (CUDA where
+    # there is one, else the CPU: the same numbers as "cpu"). The environments always step on the CPU
+    device: str = "cpu"
     # --- the components
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -467,6 +472,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "task": tuple(TASKS),
     "method": METHODS,
     "precision": PRECISIONS,
+    "device": DEVICES,
     "state_layout": tuple(fetch.STATE_LAYOUTS),
     "policy.encoder": ENCODERS,
     "policy.heads": POLICY_HEADS,
