@@ -10,7 +10,7 @@ import pytest
 import torch
 from helpers import REPO_ROOT
 
-from goalprox_tutorial.baselines.goalgail import (
+from goalprox_tutorial.baselines.her import (
     DeterministicActor,
     StateNormalizer,
     critic_targets,

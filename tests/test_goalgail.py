@@ -10,7 +10,7 @@ import pytest
 import torch
 from helpers import REPO_ROOT
 
-from goalprox_tutorial.baselines.goalgail import DeterministicActor, EpisodeReplay, Explorer, reached, relabel
+from goalprox_tutorial.baselines.her import DeterministicActor, EpisodeReplay, Explorer, reached, relabel
 from goalprox_tutorial.experts import fetch_push_expert_actions
 from goalprox_tutorial.tasks import make_env
 

@@ -7,6 +7,7 @@ public code (clvrai/goal_prox_il; listed in notebook 03b).
 - ``bc``              behavioural cloning, 80/20 split by trajectory, early stopping;
 - ``bco``             BCO(alpha): an inverse dynamics model from the agent's own play, then BC;
 - ``sqil``            SQIL: soft Q-learning with expert reward 1 and agent reward 0;
+- ``goalgail``        GoalGAIL and DDPG + HER (their goals, replay and networks: ``her``);
 - ``common``          expert transitions, the one-output-per-action network, run files.
 
 GAIfO-s, GAIfO and BCO learn from observation (they never see the expert's actions); GAIL, BC and
