@@ -1,6 +1,6 @@
 """Time to target: train goalprox on NAVIGATION 25% until evaluation goal completion >= 95%.
 
-    python benchmarks/time_to_target.py [--precision bf16] [--seed 0] [--max-steps 2000000]
+    python benchmarks/time_to_target.py [--seed 0] [--precision fp32|bf16] [--max-steps 2000000]
 
 Reports the environment steps and the wall-clock at the first evaluation that reaches the
 target (or the best reached if it is missed), with the machine. Target on the 2-core reference
@@ -26,7 +26,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--target", type=float, default=0.95)
     parser.add_argument("--max-steps", type=int, default=2_000_000, help="give up after this many env steps")
-    parser.add_argument("--precision", default="bf16", choices=("fp32", "bf16"))
+    parser.add_argument("--precision", default="fp32", choices=("fp32", "bf16"), help="fp32: the package's default")
     parser.add_argument("--eval-interval", type=int, default=5, help="policy updates between evaluations")
     parser.add_argument("--out", default=None, help="also write the run's files here")
     args = parser.parse_args()
