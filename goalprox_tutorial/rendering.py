@@ -1,6 +1,6 @@
 """Frames of episodes, for filmstrips and animations in the notebooks (no display needed).
 
-Introduced in ``notebooks/01_demonstrations.ipynb``. ``episode_frames`` plays one episode of a
+Introduced in ``notebooks/01b_mujoco_tasks.ipynb``. ``episode_frames`` plays one episode of a
 task with any policy (an expert, a trained ``ActorCritic``) and draws it: NAVIGATION as the grid,
 the MuJoCo tasks (MAZE2D, FETCH, ANT REACH, HAND ROTATE) with MuJoCo's renderer
 (``MUJOCO_GL=osmesa`` on a CPU, which the package sets when there is no display; Debian needs

@@ -32,6 +32,7 @@ def test_the_glob_finds_the_notebooks():
     names = {path.name for path in NOTEBOOKS}
     assert {
         "01_demonstrations.ipynb",
+        "01b_mujoco_tasks.ipynb",
         "02_offline_proximity.ipynb",
         "03_online_training.ipynb",
         "03b_baselines.ipynb",

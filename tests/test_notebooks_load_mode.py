@@ -58,7 +58,7 @@ def test_the_notebook_runs_in_the_default_load_mode(path):
 
 # (notebook, run directory under data/results) of every training.load_trained in the notebooks
 LOADED = [
-    ("01_demonstrations", "fetch_pick/noise1.75/goalprox/seed0"),  # its filmstrip
+    ("01b_mujoco_tasks", "fetch_pick/noise1.75/goalprox/seed0"),  # its filmstrip
     ("03_online_training", "navigation/cov0.25/goalprox/seed0"),  # COMMITTED_RUN
     ("03b_baselines", "navigation/cov0.25/gaifo-s/seed0"),  # COMMITTED_GAIFO
     ("04_ablations", "navigation/cov0.25/goalprox/seed0"),  # FIGURE11
