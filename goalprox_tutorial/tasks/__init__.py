@@ -15,7 +15,23 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorEnv
 
-from goalprox_tutorial.tasks import ant, fetch, hand, maze2d, navigation
+
+def _drop_adroit_notice() -> None:
+    """gymnasium-robotics prints a notice about its Adroit tasks' rewards (tasks not used here) to
+    stderr when it is first imported, in every notebook that touches a MuJoCo task. Drop that notice,
+    and only that one, before any task imports gymnasium-robotics."""
+    try:
+        from farama_notifications import notifications
+    except ImportError:  # no notices to drop
+        return
+    by_version = notifications.get("gymnasium_robotics", {})
+    for version in [v for v, text in by_version.items() if "Adroit" in text]:
+        del by_version[version]
+
+
+_drop_adroit_notice()
+
+from goalprox_tutorial.tasks import ant, fetch, hand, maze2d, navigation  # noqa: E402
 
 
 @dataclass(frozen=True)
