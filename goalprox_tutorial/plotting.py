@@ -1,17 +1,36 @@
 """Figures used by the notebooks: grid states, demonstration paths, coverage splits, training
-curves, and the sweep figure of ``python -m goalprox_tutorial plot`` (cf. the paper's Figure 7)."""
+curves, and the sweep figure of ``python -m goalprox_tutorial plot`` (cf. the paper's Figure 7).
+
+Two colour conventions hold in every figure of the package and the notebooks:
+
+- **one colour per method** (``METHOD_COLORS``, ``method_style``): goal proximity is always blue,
+  GAIfO-s orange, and so on; a variant such as ``goalprox+no-online`` is a shade of its method's
+  colour with a line style of its own, so a method's variants read as one family;
+- **the agent red, the goal green** (``AGENT_COLOR``, ``GOAL_COLOR``): NAVIGATION's grid, the
+  start and goal cells of MAZE2D, and the rendered MuJoCo frames (MAZE2D's ball and goal,
+  FETCH's target, ANT's flag).
+"""
 
 from __future__ import annotations
 
+import colorsys
+import re
+from typing import Any
+
 import matplotlib
+import matplotlib.colors
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from goalprox_tutorial.config import METHODS
 from goalprox_tutorial.demos import Demonstrations
+from goalprox_tutorial.presets import PRESETS
 from goalprox_tutorial.tasks.navigation import (
+    AGENT_RGB,
+    GOAL_RGB,
     GRID_SIZE,
     ROOM_CELLS,
     WALL,
@@ -20,6 +39,110 @@ from goalprox_tutorial.tasks.navigation import (
     goal_cells,
     states_to_rgb,
 )
+
+# --- colours -------------------------------------------------------------------------------------
+
+AGENT_COLOR = matplotlib.colors.to_hex(np.asarray(AGENT_RGB) / 255)  # the agent (and its start) in every figure
+GOAL_COLOR = matplotlib.colors.to_hex(np.asarray(GOAL_RGB) / 255)  # the goal in every figure
+
+METHOD_COLORS: dict[str, str] = {  # every method of config.METHODS (a test checks)
+    "goalprox": "#1f77b4",  # blue
+    "gaifo-s": "#ff7f0e",  # orange
+    "gaifo": "#8c564b",  # brown
+    "gail": "#d62728",  # red
+    "bc": "#2ca02c",  # green
+    "bco": "#bcbd22",  # olive
+    "sqil": "#9467bd",  # purple
+    "goalgail": "#e377c2",  # pink
+    "ddpg-her": "#17becf",  # cyan
+    "bfs-oracle": "#000000",  # black: the controls, not imitation
+    "task-reward": "#7f7f7f",  # grey
+}
+
+# A variant's place in this order picks its shade and line style; the ablations of goal proximity
+# come first so that those drawn together differ in both. Presets missing here follow in
+# presets.PRESETS order.
+_VARIANT_ORDER = (
+    "no-online",
+    "no-uncertainty",
+    "linear",
+    "no-pretrain",
+    "ranking",
+    "action-input",
+    "authors-online",
+    "delta0.8",
+    "delta0.9",
+    "delta0.95",
+    "delta0.99",
+    "authors",
+    "spectral-norm",
+    "standardized-inputs",
+    "spectral-norm-standardized",
+    "raw-inputs",
+    "spectral-norm-raw-inputs",
+    "marker-noise",
+    "marker-noise-raw-inputs",
+    "authors-state",
+    "no-step-penalty",
+)
+VARIANTS = (*_VARIANT_ORDER, *(p for p in PRESETS if p not in _VARIANT_ORDER))
+_SHADES = (
+    (0.5, 0.0),
+    (1.45, 0.06),
+    (0.95, -0.09),
+)  # (lightness factor, hue shift) per shade: navy, indigo-light, teal for blue
+_VARIANT_LINESTYLES = ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))
+_BY_LENGTH = sorted(METHODS, key=len, reverse=True)  # "gaifo-s" before "gaifo"
+
+
+def method_of(label: str) -> tuple[str | None, str | None]:
+    """The method and variant a label names: ``"goalprox+no-online (3 seeds)"`` -> ``("goalprox",
+    "no-online")``, ``"GAIfO-s, stochastic"`` -> ``("gaifo-s", None)``; ``(None, None)`` for a
+    label that starts with no method's name."""
+    lower = label.lower()
+    for method in _BY_LENGTH:
+        if lower.startswith(method) and not re.match(r"[\w-]", lower[len(method) : len(method) + 1]):
+            rest = lower[len(method) :]
+            variant = re.match(r"\+([\w.+-]+)", rest)
+            return method, variant.group(1) if variant else None
+    return None, None
+
+
+def _shade(color: str, lightness: float, hue_shift: float) -> str:
+    hue, light, saturation = colorsys.rgb_to_hls(*matplotlib.colors.to_rgb(color))
+    light = min(0.85, max(0.15, light) * lightness)  # black too has shades
+    return matplotlib.colors.to_hex(colorsys.hls_to_rgb((hue + hue_shift) % 1, light, saturation))
+
+
+def method_style(label: str) -> dict[str, Any]:
+    """``color`` and ``linestyle`` of the method a label names (``method_of``): its colour of
+    ``METHOD_COLORS`` and a solid line; a variant ``method+P`` a shade of that colour and a line
+    style picked by P's place in ``VARIANTS``. An empty dict for a label that names no method (the
+    caller's colour cycle then picks)."""
+    method, variant = method_of(label)
+    if method is None:
+        return {}
+    if variant is None:
+        return {"color": METHOD_COLORS[method], "linestyle": "-"}
+    index = VARIANTS.index(variant) if variant in VARIANTS else sum(map(ord, variant))  # unknown: any fixed slot
+    lightness, hue_shift = _SHADES[index % len(_SHADES)]
+    style = _VARIANT_LINESTYLES[(index // len(_SHADES)) % len(_VARIANT_LINESTYLES)]
+    return {"color": _shade(METHOD_COLORS[method], lightness, hue_shift), "linestyle": style}
+
+
+def method_color(label: str) -> str | None:
+    """The colour of the method or variant a label names (``method_style``), None for no method."""
+    return method_style(label).get("color")
+
+
+def _legend(ax: Axes, where: str | None, **kwargs: Any) -> None:
+    if where == "outside":  # to the right of the panel, clear of the data
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False, **kwargs)
+    elif where is not None:
+        ax.legend(loc=where, **kwargs)
+
+
+# --- grids, mazes, frames ------------------------------------------------------------------------
 
 
 def _axes(ax: Axes | None, size: float = 4.0) -> Axes:
@@ -34,7 +157,7 @@ def _style_grid(ax: Axes, title: str | None) -> None:
 
 
 def plot_state(state: np.ndarray, ax: Axes | None = None, title: str | None = None) -> Axes:
-    """Draw one NAVIGATION state (19, 19, 4): walls grey, agent red, goal green."""
+    """Draw one NAVIGATION state (19, 19, 4): walls grey, the agent red, the goal green."""
     ax = _axes(ax)
     ax.imshow(states_to_rgb(state))
     _style_grid(ax, title)
@@ -65,16 +188,17 @@ def plot_demo_paths(
 def plot_coverage(
     coverage: float, demos: Demonstrations | None = None, ax: Axes | None = None, title: str | None = None
 ) -> Axes:
-    """Shade the room cells allowed at ``coverage`` and mark the goals of ``demos`` (cf. Fig. 12)."""
+    """Shade the room cells allowed at ``coverage`` (light blue: the cells starts and goals are
+    drawn from) and mark the goals of ``demos`` in the goal's green (cf. Fig. 12)."""
     ax = _axes(ax)
     image = np.full((GRID_SIZE, GRID_SIZE, 3), 90, dtype=np.uint8)  # walls
     image[ROOM_CELLS[:, 0], ROOM_CELLS[:, 1]] = 250  # held-out room cells: white
     allowed = ROOM_CELLS[coverage_cells(coverage)]
-    image[allowed[:, 0], allowed[:, 1]] = (250, 170, 170)  # allowed cells: light red
+    image[allowed[:, 0], allowed[:, 1]] = (170, 200, 240)  # allowed cells (starts and goals): light blue
     ax.imshow(image)
     if demos is not None:
         goals = np.array([goal_cells(o[0]) for o in demos.observations])
-        ax.plot(goals[:, 1], goals[:, 0], "s", color="crimson", ms=5, label="demo goals")
+        ax.plot(goals[:, 1], goals[:, 0], "s", color=GOAL_COLOR, ms=5, label="demonstrations' goals")
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), frameon=False)
     _style_grid(ax, title or f"coverage {coverage:.0%}: {len(allowed)} of {len(ROOM_CELLS)} cells")
     return ax
@@ -104,6 +228,11 @@ def plot_grid_values(
     return ax
 
 
+def fraction_key(key: str) -> bool:
+    """Whether metric ``key`` is a fraction in [0, 1] (goal completion, a discriminator's accuracy)."""
+    return "goal_completion" in key or key.endswith("accuracy")
+
+
 def plot_curves(
     runs: dict[str, list[list[dict[str, float]]]],
     key: str = "goal_completion",
@@ -111,14 +240,21 @@ def plot_curves(
     title: str | None = None,
     colors: dict[str, str] | None = None,
     ylabel: str | None = None,
+    linestyles: dict[str, Any] | None = None,
+    legend: str | None = "best",
+    bounds: tuple[float, float] | None = None,
 ) -> Axes:
     """``key`` against environment steps; ``runs`` maps a label to a list of runs' metric rows
-    (each run a list of dicts). Several runs under one label are drawn as mean +- std. A label
-    whose runs have a single evaluation (BC: no environment interaction) is drawn as a flat
-    dashed line with its band across the panel. ``colors`` maps labels to colours. The y-axis is
-    labelled ``ylabel``, else by ``key`` unless an earlier call on ``ax`` labelled it (several
-    measures on one panel keep the first one's label)."""
+    (each run a list of dicts). Several runs under one label are drawn as mean +- std, the band
+    clipped to ``bounds`` (by default [0, 1] for a fraction, ``fraction_key``). A label whose runs
+    have a single evaluation (BC: no environment interaction) is drawn as a flat dashed line with
+    its band across the panel. Each label is drawn in its method's colour and line style
+    (``method_style``), unless ``colors`` or ``linestyles`` name it. ``legend`` is a matplotlib
+    ``loc``, ``"outside"`` (to the right of the panel) or None. The y-axis is labelled ``ylabel``,
+    else by ``key`` unless an earlier call on ``ax`` labelled it (several measures on one panel keep
+    the first one's label)."""
     ax = ax if ax is not None else plt.subplots(figsize=(6, 4))[1]
+    low, high = bounds if bounds is not None else (0.0, 1.0) if fraction_key(key) else (-np.inf, np.inf)
     for label, label_runs in runs.items():
         if not any(key in row for run in label_runs for row in run):
             continue  # a method that does not log ``key`` (BC has no training episodes)
@@ -127,19 +263,23 @@ def plot_curves(
         values = np.array([[float(row.get(key, np.nan)) for row in run[:length]] for run in label_runs])
         mean, std = values.mean(0), values.std(0)
         name = f"{label} ({len(label_runs)} seed{'s' * (len(label_runs) > 1)})"
-        color = (colors or {}).get(label)
+        style = method_style(label)
+        color = (colors or {}).get(label, style.get("color"))
+        linestyle = (linestyles or {}).get(label, style.get("linestyle", "-"))
         if length == 1:
             line = ax.axhline(mean[0], color=color, ls="--", label=name)
             if len(label_runs) > 1:
-                ax.axhspan(mean[0] - std[0], mean[0] + std[0], color=line.get_color(), alpha=0.2)
+                band = np.clip([mean[0] - std[0], mean[0] + std[0]], low, high)
+                ax.axhspan(*band, color=line.get_color(), alpha=0.2)
             continue
-        (line,) = ax.plot(steps[:length], mean, color=color, label=name)
+        (line,) = ax.plot(steps[:length], mean, color=color, ls=linestyle, label=name)
         if len(label_runs) > 1:
-            ax.fill_between(steps[:length], mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            band = np.clip(mean - std, low, high), np.clip(mean + std, low, high)
+            ax.fill_between(steps[:length], *band, color=line.get_color(), alpha=0.15, lw=0)
     ax.set_xlabel("environment steps")
     if ylabel is not None or not ax.get_ylabel():
         ax.set_ylabel(ylabel or key.replace("_", " "))
-    ax.legend()
+    _legend(ax, legend)
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
@@ -152,8 +292,9 @@ def plot_maze(
     ax: Axes | None = None,
     title: str | None = None,
 ) -> Axes:
-    """The MAZE2D maze (walls dark) in world coordinates; with ``coverage`` its start cells (blue
-    squares) and goal cells (red circles); with ``demos`` the paths of the demonstrations."""
+    """The MAZE2D maze (walls dark) in world coordinates; with ``coverage`` its start cells (squares
+    in the agent's red) and goal cells (circles in the goal's green); with ``demos`` the paths of
+    the demonstrations, each ending at its goal (a green star)."""
     from goalprox_tutorial.tasks import maze2d
 
     ax = _axes(ax)
@@ -161,12 +302,12 @@ def plot_maze(
     ax.imshow(maze2d.MAZE_MAP, cmap="Greys", vmin=0, vmax=1.6, extent=(-half, half, -half, half))
     if coverage is not None:
         starts, goals = (maze2d.cell_centres(maze2d.FREE_CELLS[c]) for c in maze2d.coverage_cells(coverage))
-        ax.scatter(starts[:, 0] - 0.15, starts[:, 1], marker="s", s=60, color="tab:blue", label="start cells")
-        ax.scatter(goals[:, 0] + 0.15, goals[:, 1], marker="o", s=60, color="tab:red", label="goal cells")
+        ax.scatter(starts[:, 0] - 0.15, starts[:, 1], marker="s", s=60, color=AGENT_COLOR, label="start cells")
+        ax.scatter(goals[:, 0] + 0.15, goals[:, 1], marker="o", s=60, color=GOAL_COLOR, label="goal cells")
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=2, fontsize=7, frameon=False)
     for states in [] if demos is None else demos.observations:
         ax.plot(states[:, 0], states[:, 1], lw=0.8, alpha=0.6)
-        ax.plot(*states[-1, 4:6], "k*", ms=5)
+        ax.plot(*states[-1, 4:6], "*", color=GOAL_COLOR, mec="k", mew=0.4, ms=7)
     ax.set_xticks([])
     ax.set_yticks([])
     ax.set_title(
@@ -242,17 +383,19 @@ def plot_across_settings(
     the mean +- std over its runs' last evaluations at each of ``settings`` (``curves[setting]
     [method]``, as ``experiments.load_curves`` reads them; a setting without runs is left out),
     and ``reference[setting][method]`` (e.g. ``experiments.paper_generalisation``) as hollow
-    markers on a dotted line of the same colour."""
+    markers on a dotted line of the same colour; each method in its colour (``method_color``).
+    Error bars are clipped to [0, 1]."""
     ax = _axes(ax, 5.0)
     x = np.arange(len(settings))
     for i, method in enumerate(methods):
-        color = f"C{i}"
+        color = method_color(method) or f"C{i}"
         finals = [[run[-1]["goal_completion"] for run in curves.get(s, {}).get(method, [])] for s in settings]
         shown = [j for j, values in enumerate(finals) if values]
         if shown:
             mean = np.array([np.mean(finals[j]) for j in shown])
             std = np.array([np.std(finals[j]) for j in shown])
-            ax.errorbar(x[shown], mean, yerr=std, color=color, marker="o", capsize=3, label=f"{method} (ours)")
+            yerr = np.stack([mean - np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1) - mean])
+            ax.errorbar(x[shown], mean, yerr=yerr, color=color, marker="o", capsize=3, label=f"{method} (ours)")
         paper = [(j, (reference or {}).get(s, {}).get(method)) for j, s in enumerate(settings)]
         paper = [(j, value) for j, value in paper if value is not None]
         if paper:
@@ -275,9 +418,9 @@ def plot_sweep(
     reference: dict[str, dict[str, float]] | None = None,
 ) -> Figure:
     """One panel per setting (``curves[setting][method]``: runs' metric rows, as
-    ``experiments.load_curves`` reads them), mean +- std across seeds, one colour per method in
-    every panel (``colors``, or the order of first appearance; a method ``colors`` lacks gets one
-    of its own), one legend for the figure.
+    ``experiments.load_curves`` reads them), mean +- std across seeds, each method in its colour
+    and line style in every panel (``method_style``; ``colors`` overrides it; a label that names no
+    method gets a colour of its own), one legend for the figure.
     ``reference[setting][method]`` (e.g. ``experiments.paper_numbers``) is drawn as a triangle
     of the method's colour on the panel's right edge."""
     if not curves:
@@ -286,14 +429,16 @@ def plot_sweep(
     if key not in logged:
         raise ValueError(f"no run logs {key!r}; logged: {', '.join(sorted(logged))}")
     methods = list(dict.fromkeys(method for by_method in curves.values() for method in by_method))
-    colors = dict(colors or {method: f"C{i}" for i, method in enumerate(methods)})
-    uncoloured = [m for m in methods if m not in colors]  # e.g. variants goalprox+P beside named methods
+    colors = {m: method_color(m) for m in methods} | dict(colors or {})
+    uncoloured = [m for m in methods if colors[m] is None]  # labels that name no method
     colors.update({m: matplotlib.colormaps["tab20b"](i % 20) for i, m in enumerate(uncoloured)})
+    linestyles = {m: method_style(m).get("linestyle", "-") for m in methods}
     width = max(4.2 * len(curves), 1.3 * len(methods) + 1.5)  # room for the title and the legend
     fig, axes = plt.subplots(1, len(curves), figsize=(width, 3.8), sharey=True, squeeze=False)
     for ax, (setting, by_method) in zip(axes[0], curves.items()):
-        plot_curves(by_method, key, ax=ax, title=setting_title(setting), colors=colors)
-        ax.get_legend().remove()
+        plot_curves(
+            by_method, key, ax=ax, title=setting_title(setting), colors=colors, linestyles=linestyles, legend=None
+        )
         if key.startswith("goal_completion"):
             ax.set_ylim(-0.02, 1.02)
         for method, value in (reference or {}).get(setting, {}).items():
@@ -302,7 +447,7 @@ def plot_sweep(
     for ax in axes[0, 1:]:
         ax.set_ylabel("")
     flat = {m for m in methods if all(len(run) == 1 for by_method in curves.values() for run in by_method.get(m, []))}
-    handles = [Line2D([], [], color=colors[m], ls="--" if m in flat else "-", label=m) for m in methods]
+    handles = [Line2D([], [], color=colors[m], ls="--" if m in flat else linestyles[m], label=m) for m in methods]
     if reference and any(reference.get(setting) for setting in curves):
         handles.append(Line2D([], [], color="grey", marker="<", ls="", label="paper, 5M steps"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), frameon=False)

@@ -453,9 +453,8 @@ def sweep_figure(
     if not curves:
         raise FileNotFoundError(f"no finished runs (with a final.json) under {results}")
     reference = {setting: _paper(results.name, setting) for setting in curves} if paper else None
-    colors = {m: f"C{i}" for i, m in enumerate(METHODS)}  # each method its colour in every figure
     title = f"{results.name}: {key.replace('_', ' ')}, mean ± std over seeds"
-    return plot_sweep(curves, key, colors=colors, title=title, reference=reference)
+    return plot_sweep(curves, key, title=title, reference=reference)  # plotting's palette: one colour per method
 
 
 def save_figure(figure: Any, path: Path, dpi: int = 120) -> None:

@@ -45,6 +45,7 @@ from mujoco import rollout
 
 from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, state_box
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
+from goalprox_tutorial.tasks.navigation import GOAL_RGB
 
 ROBOT_JOINTS = (
     "robot0:torso_lift_joint",
@@ -358,14 +359,15 @@ def render_frames(
     variant: str, states: np.ndarray, goals: np.ndarray, width: int = 320, height: int = 240
 ) -> np.ndarray:
     """RGB frames (N, height, width, 3) uint8 of full physics states (N, nstate) with goals (N, 3)
-    (a red sphere), drawn by MuJoCo (set ``MUJOCO_GL=osmesa`` without a display)."""
+    (a green sphere: the goal's colour in every figure), drawn by MuJoCo (set ``MUJOCO_GL=osmesa``
+    without a display)."""
     p = physics(variant)
     renderer = _renderer(variant, width, height)
     target = mujoco.mj_name2id(p.model, mujoco.mjtObj.mjOBJ_SITE, "target0")
     camera = mujoco.MjvCamera()
     camera.lookat[:] = (1.34, 0.75, 0.45)
     camera.distance, camera.azimuth, camera.elevation = 0.9, 150.0, -25.0
-    p.model.site_rgba[target], p.model.site_size[target, 0] = (0.9, 0.1, 0.1, 1.0), 0.02
+    p.model.site_rgba[target], p.model.site_size[target, 0] = (*np.asarray(GOAL_RGB) / 255, 1.0), 0.02
     frames = []
     for state, goal in zip(np.asarray(states), np.asarray(goals)):  # frames to draw, not a simulation
         mujoco.mj_setState(p.model, p.data, state, p.state_spec)

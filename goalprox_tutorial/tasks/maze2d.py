@@ -49,7 +49,7 @@ from mujoco import rollout
 
 from goalprox_tutorial.tasks.batched import BatchedTaskEnv, SingleTaskEnv, state_box
 from goalprox_tutorial.tasks.counter_random import episode_random_uniforms
-from goalprox_tutorial.tasks.navigation import validate_coverage
+from goalprox_tutorial.tasks.navigation import AGENT_RGB, GOAL_RGB, validate_coverage
 
 # gymnasium-robotics.envs.maze.maps.MEDIUM_MAZE (1 = wall), copied so the task is readable here
 MAZE_MAP = np.array(
@@ -270,11 +270,14 @@ class Maze2DEnv(SingleTaskEnv):
 
 
 def render_states(states: np.ndarray, width: int = 240, height: int = 240) -> np.ndarray:
-    """RGB frames (N, height, width, 3) uint8 of MAZE2D states (N, 6): the ball and the goal
-    (red) in the maze, seen from above, drawn by MuJoCo."""
+    """RGB frames (N, height, width, 3) uint8 of MAZE2D states (N, 6): the ball (red, the agent)
+    and the goal (green) in the maze, seen from above, drawn by MuJoCo."""
     env = _point_maze("rgb_array")
     renderer = _renderer(width, height)
     model, data = env.model, env.data
+    ball = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "particle_site")
+    model.site_rgba[ball] = (*np.asarray(AGENT_RGB) / 255, 1.0)  # the package's colours, not
+    model.site_rgba[env.target_site_id] = (*np.asarray(GOAL_RGB) / 255, 0.8)  # gymnasium-robotics'
     frames = []
     for state in np.asarray(states, dtype=np.float64):  # a loop over frames to draw, not a simulation
         data.qpos[:2], data.qvel[:2] = state[:2], state[2:4]

@@ -202,11 +202,14 @@ def first_invalid_state(states: np.ndarray, final: np.ndarray) -> tuple[int, str
     return i, f"{count} {name} cells, expected exactly 1{hidden}"
 
 
+AGENT_RGB = (220, 40, 40)  # the agent red and the goal green, in every figure (plotting.AGENT_COLOR, GOAL_COLOR)
+GOAL_RGB = (40, 170, 60)
+
+
 def states_to_rgb(states: np.ndarray) -> np.ndarray:
-    """Colour images (..., 19, 19, 3) uint8 of one-hot states (..., 19, 19, 4), for plots."""
-    palette = np.array(
-        [[70, 70, 70], [245, 245, 245], [220, 40, 40], [40, 170, 60]], dtype=np.float32
-    )  # wall grey, empty white, agent red, goal green
+    """Colour images (..., 19, 19, 3) uint8 of one-hot states (..., 19, 19, 4), for plots: walls
+    grey, empty cells white, the agent red, the goal green (the agent on its goal: their mix)."""
+    palette = np.array([[70, 70, 70], [245, 245, 245], AGENT_RGB, GOAL_RGB], dtype=np.float32)
     colours = states.astype(np.float32) @ palette
     return (colours / np.maximum(states.sum(-1, keepdims=True), 1)).astype(np.uint8)
 
