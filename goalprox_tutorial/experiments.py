@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from goalprox_tutorial import compat
 from goalprox_tutorial.config import (  # noqa: F401 (re-exported)
     DISCRIMINATOR_METHODS,
     METHOD_SECTIONS,
@@ -29,8 +30,6 @@ from goalprox_tutorial.config import (  # noqa: F401 (re-exported)
     TrainConfig,
     setting_name,
 )
-from goalprox_tutorial.presets import TASK_DEFAULTS
-from goalprox_tutorial.tasks import get_task
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "data" / "results"
 # the paper's numbers that README, notebooks and plots compare with, read off its Figure 5
@@ -68,15 +67,13 @@ def config_sha256(directory: Path) -> str:
 def run_is_finished(directory: Path) -> bool:
     """True when ``directory`` holds a ``final.json`` that belongs to its ``config.json``: the
     same config hash (a final.json without config_sha256: the same task, method, seed and knob
-    value)."""
+    value: ``compat.final_matches``)."""
     if not ((directory / "final.json").is_file() and (directory / "config.json").is_file()):
         return False
     final = read_final(directory)
     if "config_sha256" in final:
         return final["config_sha256"] == config_sha256(directory)
-    config = json.loads((directory / "config.json").read_text())
-    knob = get_task(config["task"]).knob
-    return all(final.get(key) == config.get(key) for key in ("task", "method", "seed", knob))
+    return compat.final_matches(final, json.loads((directory / "config.json").read_text()))
 
 
 def paper_numbers(task: str, setting: str) -> dict[str, float]:
@@ -227,59 +224,18 @@ def load_curves(
     return curves
 
 
-# The flat names that config.json files without sections use -> section.field
-_FLAT_NAMES = {
-    "encoder": "policy.encoder",
-    "shared_encoder": "policy.shared_encoder",
-    "policy_heads": "policy.heads",
-    "normalize_obs": "policy.normalize_obs",
-    "proximity_encoder": ("proximity.encoder", "discriminator.encoder", "bco.inverse_encoder"),
-    "proximity_head": "proximity.head",
-    "proximity_lr": "proximity.lr",
-    "proximity_batch_size": "proximity.batch_size",
-    "proximity_loss": "proximity.loss",
-    "proximity_action_input": "proximity.action_input",
-    "proximity_update_first": "reward_update_first",
-    "clip_proximity": "proximity.clip",
-    "discriminator_lr": "discriminator.lr",
-    "discriminator_batch_size": "discriminator.batch_size",
-    "spectral_norm": "discriminator.spectral_norm",
-    **{
-        name: f"proximity.{name}"
-        for name in (
-            "ensemble_size",
-            "pretrain_epochs",
-            "online_update",
-            "online_samples",
-            "agent_buffer_size",
-            "agent_data",
-            "agent_sample_replacement",
-            "delta",
-            "label_kind",
-            "uncertainty_coef",
-            "uncertainty_unbiased",
-        )
-    },
-    **{f"bc_{name}": f"bc.{name}" for name in ("lr", "batch_size", "validation_fraction", "patience", "max_epochs")},
-    **{f"bco_{name}": f"bco.{name}" for name in ("pre_steps", "alpha", "inverse_lr", "inverse_batch_size")},
-    **{f"sqil_{name}": f"sqil.{name}" for name in ("lr", "batch_size", "temperature", "buffer_size", "target_tau")},
-}
-
-
 def recorded_settings(saved: dict[str, Any]) -> dict[str, Any]:
     """The settings a run's ``config.json`` records, flat: ``{"seed": 0, "proximity.lr": 0.001, ...}``,
-    also for files without sections (their flat names mapped to section.field). Nothing is filled
-    in: a setting the file does not record is absent."""
+    also for files without sections (their flat names mapped to section.field, and what they imply:
+    ``compat.dotted_names``, ``compat.implied_settings``). Nothing is filled in: a setting the file does
+    not record is absent."""
     flat: dict[str, Any] = {}
     for name, value in saved.items():
         if name in SECTIONS and isinstance(value, dict):
             flat.update({f"{name}.{key}": item for key, item in value.items()})
             continue
-        targets = _FLAT_NAMES.get(name, name)
-        flat.update({target: value for target in ((targets,) if isinstance(targets, str) else targets)})
-    # a file without a sqil section records SQIL's discount only as ppo.gamma
-    if "sqil" not in saved and "ppo.gamma" in flat:
-        flat["sqil.gamma"] = flat["ppo.gamma"]
+        flat.update(dict.fromkeys(compat.dotted_names(name), value))
+    flat.update(compat.implied_settings(saved, flat))
     return flat
 
 
@@ -307,42 +263,19 @@ def config_differences(a: TrainConfig, b: TrainConfig) -> dict[str, tuple[Any, A
 def config_from_json(saved: dict[str, Any]) -> TrainConfig:
     """The ``TrainConfig`` of a run's ``config.json`` (``recorded_settings``). Names TrainConfig
     lacks are left out; a setting the file does not record takes TrainConfig's default, which need
-    not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M), except
-    ``policy.obs_stats_update``: a file without it reads as "after_update" (the order of the
-    versions just before the setting existed) where its ``policy.normalize_obs`` is on, and as the
-    default where it is off (no statistics, so the order cannot matter: the migration invents no
-    difference),
-    ``proximity.step_penalty``: without it, 0 (as every run before it had), ANT REACH's
-    ``marker_noise``: without it, True (the noise was on the goal marker too), and
-    ``discriminator.inputs``: without it, a GAIfO-s, GAIfO or GAIL file reads as what it ran, "expert"
-    where its ``discriminator.standardize_inputs`` was true, else "raw"; another method's (D does not
-    enter it) as its task's default."""
+    not be what that run used (e.g. a file without ``lr_schedule_steps`` gets 5M), except the
+    settings added after the file was written: those read as what the run ran
+    (``compat.fill_unrecorded``: ``policy.obs_stats_update``, ``proximity.step_penalty``, ANT
+    REACH's ``marker_noise``, ``discriminator.inputs``)."""
     values: dict[str, Any] = {"settings_of": saved.get("task", TrainConfig.task)}
     values.update({name: {} for name in SECTIONS})
     run_fields = {f.name for f in dataclasses.fields(TrainConfig)} - set(SECTIONS)
-    for name, value in recorded_settings(saved).items():
+    recorded = recorded_settings(saved)
+    for name, value in recorded.items():
         section, _, key = name.rpartition(".")
         if section in SECTIONS and key in {f.name for f in dataclasses.fields(SECTIONS[section])}:
             values[section][key] = value
         elif not section and key in run_fields:
             values[key] = value
-    # a file from before policy.obs_stats_update ran the statistics' update after PPO's (the versions
-    # just before it did; earlier files cannot be told apart); without normalisation there are no
-    # statistics, the order means nothing, and the file reads as today's default
-    if values["policy"].get("normalize_obs", PolicyConfig.normalize_obs):
-        values["policy"].setdefault("obs_stats_update", "after_update")
-    # a file from before proximity.step_penalty (HAND ROTATE's default since then) had none
-    values["proximity"].setdefault("step_penalty", 0.0)
-    # an ANT REACH file from before marker_noise had the noise on the goal marker too
-    if values["settings_of"] == "ant_reach":
-        values.setdefault("marker_noise", True)
-    # a file from before discriminator.inputs: its D read raw states, or states standardised by the
-    # expert's statistics where standardize_inputs was true (the field it replaced)
-    if "inputs" not in values["discriminator"]:
-        standardized = recorded_settings(saved).get("discriminator.standardize_inputs", False)
-        if standardized or values.get("method", TrainConfig.method) in DISCRIMINATOR_METHODS:
-            values["discriminator"]["inputs"] = "expert" if standardized else "raw"
-        else:
-            task_default = TASK_DEFAULTS.get(values["settings_of"], {}).get("discriminator", {})
-            values["discriminator"]["inputs"] = task_default.get("inputs", "raw")
+    compat.fill_unrecorded(values, recorded)
     return TrainConfig.from_dict(values)

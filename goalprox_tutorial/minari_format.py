@@ -3,7 +3,7 @@
 ``save_minari(demos, DIR)`` (the CLI: ``python -m goalprox_tutorial demos ... --format minari --out DIR``)
 writes a demonstration set as a Minari dataset in ``DIR``, laid out as Minari lays out its own:
 ``DIR/data/metadata.json`` and ``DIR/data/main_data.hdf5`` (Minari's default HDF5 storage, states
-stored raw: no JPEG encoding). ``load_demos(DIR)`` (``demos.load_demos``, which hands a Minari dataset
+stored raw: no JPEG encoding). ``load_demos(DIR)`` (``demo_files.load_demos``, which hands a Minari dataset
 to ``load_minari``) reads it back as ``Demonstrations``; ``minari.MinariDataset("DIR/data")`` opens it
 directly, and with ``DIR = $MINARI_DATASETS_PATH/<dataset_id>`` so does ``minari.load_dataset(dataset_id)``.
 Nothing is downloaded: the dataset is local.
@@ -37,9 +37,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from goalprox_tutorial import demos as demo_files
+from goalprox_tutorial import demo_files
 from goalprox_tutorial.artifacts import versions
-from goalprox_tutorial.demos import DemoFileError, Demonstrations
+from goalprox_tutorial.demo_files import DemoFileError, Demonstrations
 from goalprox_tutorial.registration import env_id, task_of
 from goalprox_tutorial.tasks import get_task, make_single_env
 

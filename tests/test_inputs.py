@@ -17,10 +17,10 @@ import torch
 from goalprox_tutorial import config as config_module
 from goalprox_tutorial import training
 from goalprox_tutorial.baselines import bco, sqil
+from goalprox_tutorial.compat import LEGACY_METADATA_SHA256
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import (
     ARRAYS_FILE,
-    LEGACY_METADATA_SHA256,
     METADATA_FILE,
     DemoFileError,
     arrays_sha256,
