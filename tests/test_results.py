@@ -82,7 +82,7 @@ def _copy_runs(root, task, setting, names_seeds):
 
 
 def test_a_variant_is_compared_with_the_run_group_it_varies_and_the_claims_are_marked(tmp_path):
-    from goalprox_tutorial import reports
+    from goalprox_tutorial import report_glance, report_tables, reports
     from goalprox_tutorial.__main__ import main
 
     runs = {"goalprox+no-online": [0], "goalprox+delta0.8": [0], "gaifo-s": [0], "gaifo-s+spectral-norm": [0]}
@@ -107,28 +107,31 @@ def test_a_variant_is_compared_with_the_run_group_it_varies_and_the_claims_are_m
         for name, seeds in runs.items()
     }
     # the group that differs least besides the preset's own settings: the previous default, not the plain method
-    assert reports.reference_of("navigation", "cov0.25", "goalprox+no-online", tmp_path) == (
+    assert report_tables.reference_of("navigation", "cov0.25", "goalprox+no-online", tmp_path) == (
         "goalprox+authors-online",
         {"proximity.online_update": (False, True)},
     )
-    assert reports.reference_of("navigation", "cov0.25", "goalprox+delta0.8", tmp_path)[0] == "goalprox+authors-online"
-    assert reports.reference_of("navigation", "cov0.25", "gaifo-s+spectral-norm", tmp_path)[0] == "gaifo-s"
-    assert reports.reference_of("navigation", "cov0.25", "gaifo-s", tmp_path) == (None, {})
-    table = reports.variants_table("navigation", "cov0.25", tmp_path)
+    assert (
+        report_tables.reference_of("navigation", "cov0.25", "goalprox+delta0.8", tmp_path)[0]
+        == "goalprox+authors-online"
+    )
+    assert report_tables.reference_of("navigation", "cov0.25", "gaifo-s+spectral-norm", tmp_path)[0] == "gaifo-s"
+    assert report_tables.reference_of("navigation", "cov0.25", "gaifo-s", tmp_path) == (None, {})
+    table = report_tables.variants_table("navigation", "cov0.25", tmp_path)
     assert (
         "| goalprox+no-online | proximity.online_update False (True) (against goalprox+authors-online) | 0 |" in table
     )
-    rows = {row[1]: row for row in reports.glance_rows(tmp_path)}
+    rows = {row[1]: row for row in report_glance.glance_rows(tmp_path)}
     online = rows["NAVIGATION, coverage 25%: the online update (Eq. 2) helps"]
     difference = mean["goalprox+no-online"] - mean["goalprox+authors-online"]
-    assert online[4] == ("✗" if difference > reports.TIE else "✓" if difference < -reports.TIE else "≈")
+    assert online[4] == ("✗" if difference > report_glance.TIE else "✓" if difference < -report_glance.TIE else "≈")
     assert rows["NAVIGATION: goal proximity ahead of the baselines"][4] == "-"  # no plain goalprox runs here
     # the CLI writes the page and the index of any results root
     page = tmp_path / "RESULTS.md"
     main(["results", "--results", str(tmp_path), "--page", str(page), "--no-figures"])
     assert page.read_text() == reports.results_markdown(tmp_path)
     lines = (tmp_path / "index.csv").read_text().splitlines()
-    assert lines[0].split(",") == list(reports.INDEX_COLUMNS) and len(lines) == 1 + sum(map(len, runs.values()))
+    assert lines[0].split(",") == list(report_tables.INDEX_COLUMNS) and len(lines) == 1 + sum(map(len, runs.values()))
     assert lines[1].startswith("navigation,cov0.25,goalprox,authors-online,0,0.5,")
     # plot draws what the page's figures are: chosen results folders at chosen settings
     main(
