@@ -138,6 +138,8 @@ def method_color(label: str) -> str | None:
 def _legend(ax: Axes, where: str | None, **kwargs: Any) -> None:
     if where == "outside":  # to the right of the panel, clear of the data
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False, **kwargs)
+    elif where == "below":  # under the panel's x-axis label, two columns
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False, **kwargs)
     elif where is not None:
         ax.legend(loc=where, **kwargs)
 
@@ -214,13 +216,17 @@ def plot_grid_values(
     cmap: str = "viridis",
     vmin: float | None = None,
     vmax: float | None = None,
+    norm: matplotlib.colors.Normalize | None = None,
 ) -> Axes:
-    """Heatmap of ``values`` (K,) at grid ``cells`` (K, 2), walls (19, 19) in grey, goal as a star."""
+    """Heatmap of ``values`` (K,) at grid ``cells`` (K, 2), walls (19, 19) in grey, goal as a star.
+    ``norm`` (e.g. ``matplotlib.colors.PowerNorm(0.4, 0, 1)``, which spreads the low values) replaces
+    ``vmin`` and ``vmax``."""
     ax = _axes(ax)
     grid = np.full(walls.shape, np.nan)
     grid[cells[:, 0], cells[:, 1]] = values
     ax.imshow(np.where(walls, 90, 255)[..., None].repeat(3, -1).astype(np.uint8))
-    image = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, vmin=vmin, vmax=vmax)
+    limits = {"norm": norm} if norm is not None else {"vmin": vmin, "vmax": vmax}
+    image = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, **limits)
     if goal is not None:
         ax.plot(goal[1], goal[0], "*", color="white", ms=13, mec="k")
     plt.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
@@ -250,9 +256,9 @@ def plot_curves(
     have a single evaluation (BC: no environment interaction) is drawn as a flat dashed line with
     its band across the panel. Each label is drawn in its method's colour and line style
     (``method_style``), unless ``colors`` or ``linestyles`` name it. ``legend`` is a matplotlib
-    ``loc``, ``"outside"`` (to the right of the panel) or None. The y-axis is labelled ``ylabel``,
-    else by ``key`` unless an earlier call on ``ax`` labelled it (several measures on one panel keep
-    the first one's label)."""
+    ``loc``, ``"outside"`` (to the right of the panel), ``"below"`` (under it) or None. The y-axis
+    is labelled ``ylabel``, else by ``key`` unless an earlier call on ``ax`` labelled it (several
+    measures on one panel keep the first one's label)."""
     ax = ax if ax is not None else plt.subplots(figsize=(6, 4))[1]
     low, high = bounds if bounds is not None else (0.0, 1.0) if fraction_key(key) else (-np.inf, np.inf)
     for label, label_runs in runs.items():
@@ -328,15 +334,18 @@ def plot_maze_values(
     title: str | None = None,
     vmin: float | None = None,
     vmax: float | None = None,
+    norm: matplotlib.colors.Normalize | None = None,
 ) -> Axes:
     """Heatmap over the MAZE2D maze of ``values`` (K,) at the ball positions of ``states`` (K, 6)
-    (``maze2d.states_at_rest_over_the_maze``), their goal as a star."""
+    (``maze2d.states_at_rest_over_the_maze``), their goal as a star; ``norm`` as in
+    ``plot_grid_values``."""
     from goalprox_tutorial.tasks import maze2d
 
     ax = plot_maze(ax=ax, title=title)
     per_cell = round(np.sqrt(len(states) / maze2d.NUM_FREE_CELLS))
     size = (ax.get_window_extent().width / maze2d.MAZE_MAP.shape[0] / per_cell * 72 / ax.figure.dpi) ** 2
-    image = ax.scatter(states[:, 0], states[:, 1], c=values, marker="s", s=size, vmin=vmin, vmax=vmax, linewidths=0)
+    limits = {"norm": norm} if norm is not None else {"vmin": vmin, "vmax": vmax}
+    image = ax.scatter(states[:, 0], states[:, 1], c=values, marker="s", s=size, linewidths=0, **limits)
     ax.plot(*states[0, 4:6], "*", color="white", ms=13, mec="k")
     plt.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
     return ax
@@ -416,13 +425,14 @@ def plot_sweep(
     colors: dict[str, str] | None = None,
     title: str | None = None,
     reference: dict[str, dict[str, float]] | None = None,
+    columns: int | None = None,
 ) -> Figure:
     """One panel per setting (``curves[setting][method]``: runs' metric rows, as
-    ``experiments.load_curves`` reads them), mean +- std across seeds, each method in its colour
-    and line style in every panel (``method_style``; ``colors`` overrides it; a label that names no
-    method gets a colour of its own), one legend for the figure.
-    ``reference[setting][method]`` (e.g. ``experiments.paper_numbers``) is drawn as a triangle
-    of the method's colour on the panel's right edge."""
+    ``experiments.load_curves`` reads them), in one row or in rows of ``columns`` panels; mean +- std
+    across seeds, each method in its colour and line style in every panel (``method_style``;
+    ``colors`` overrides it; a label that names no method gets a colour of its own), one legend for
+    the figure. ``reference[setting][method]`` (e.g. ``experiments.paper_numbers``) is drawn as a
+    triangle of the method's colour on the panel's right edge."""
     if not curves:
         raise ValueError("no finished runs to plot")
     logged = {k for by_method in curves.values() for runs in by_method.values() for run in runs for r in run for k in r}
@@ -433,8 +443,21 @@ def plot_sweep(
     uncoloured = [m for m in methods if colors[m] is None]  # labels that name no method
     colors.update({m: matplotlib.colormaps["tab20b"](i % 20) for i, m in enumerate(uncoloured)})
     linestyles = {m: method_style(m).get("linestyle", "-") for m in methods}
-    width = max(4.2 * len(curves), 1.3 * len(methods) + 1.5)  # room for the title and the legend
-    fig, axes = plt.subplots(1, len(curves), figsize=(width, 3.8), sharey=True, squeeze=False)
+    has_reference = bool(reference and any(reference.get(setting) for setting in curves))
+    legend_rows = 1 + (len(methods) + has_reference - 1) // 4
+    if columns is None:  # one row
+        nrows, ncols = 1, len(curves)
+        width, height = max(4.2 * len(curves), 1.3 * len(methods) + 1.5), 3.8  # room for the title and the legend
+        bottom = 0.06 * legend_rows + 0.04
+    else:
+        ncols = min(columns, len(curves))
+        nrows = -(-len(curves) // ncols)
+        width, height = 4.6 * ncols, 3.3 * nrows + 0.25 * legend_rows + 0.3
+        bottom = (0.25 * legend_rows + 0.3) / height
+    fig, grid = plt.subplots(nrows, ncols, figsize=(width, height), sharey=True, squeeze=False)
+    axes = grid.reshape(1, -1)
+    for ax in axes[0, len(curves) :]:
+        ax.set_visible(False)
     for ax, (setting, by_method) in zip(axes[0], curves.items()):
         plot_curves(
             by_method, key, ax=ax, title=setting_title(setting), colors=colors, linestyles=linestyles, legend=None
@@ -444,14 +467,14 @@ def plot_sweep(
         for method, value in (reference or {}).get(setting, {}).items():
             if method in by_method:
                 ax.plot(1, value, "<", color=colors[method], transform=ax.get_yaxis_transform(), clip_on=False, ms=7)
-    for ax in axes[0, 1:]:
+    for ax in grid[:, 1:].flat:
         ax.set_ylabel("")
     flat = {m for m in methods if all(len(run) == 1 for by_method in curves.values() for run in by_method.get(m, []))}
     handles = [Line2D([], [], color=colors[m], ls="--" if m in flat else linestyles[m], label=m) for m in methods]
-    if reference and any(reference.get(setting) for setting in curves):
+    if has_reference:
         handles.append(Line2D([], [], color="grey", marker="<", ls="", label="paper, 5M steps"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), frameon=False)
     if title:
         fig.suptitle(title, fontsize="medium")
-    fig.tight_layout(rect=(0, 0.06 * (1 + (len(handles) - 1) // 4) + 0.04, 1, 1))
+    fig.tight_layout(rect=(0, bottom, 1, 1))
     return fig

@@ -87,3 +87,21 @@ def test_the_agent_is_red_and_the_goal_green_everywhere():
     assert matplotlib.colors.to_hex(starts.get_facecolor()[0]) == plotting.AGENT_COLOR
     assert matplotlib.colors.to_hex(goals.get_facecolor()[0]) == plotting.GOAL_COLOR
     plt.close("all")
+
+
+def test_sweep_in_rows_legends_below_and_heatmaps_stretched_at_low_values():
+    runs = {"goalprox": [rows([0.0, 0.5, 0.9])], "gail": [rows([0.0, 0.2, 0.4])]}
+    figure = plotting.plot_sweep({"cov1.0": runs, "cov0.5": runs, "cov0.25": runs}, columns=2)
+    assert len(figure.axes) == 4 and [ax.get_visible() for ax in figure.axes] == [True, True, True, False]
+    assert figure.axes[0].get_ylabel() and not figure.axes[1].get_ylabel() and figure.axes[2].get_ylabel()
+    plt.close(figure)
+    ax = plotting.plot_curves(runs, legend="below")
+    assert ax.get_legend() is not None and ax.get_legend()._loc == 9  # upper center, under the axes
+    assert plotting.plot_curves(runs, legend=None).get_legend() is None
+    plt.close("all")
+    walls = np.zeros((3, 3), dtype=bool)
+    cells = np.array([[0, 0], [1, 1], [2, 2]])
+    norm = matplotlib.colors.PowerNorm(0.4, vmin=0, vmax=1)
+    ax = plotting.plot_grid_values(np.array([0.0, 0.01, 1.0]), cells, walls, norm=norm)
+    assert ax.get_images()[-1].norm is norm
+    plt.close("all")
