@@ -34,6 +34,7 @@ from typing import Any
 from goalprox_tutorial.checks import check_int
 from goalprox_tutorial.config import CHOICES, SECTIONS, SEED_LIMIT, field_help
 from goalprox_tutorial.demos import TRAINED_EXPERTS, collect_demos, save_demos
+from goalprox_tutorial.devices import resolve_device
 from goalprox_tutorial.experiments import RESULTS_ROOT, run_is_finished
 from goalprox_tutorial.reports import FIGURES, RESULTS_PAGE
 from goalprox_tutorial.tasks import TASKS, fetch
@@ -174,7 +175,12 @@ def _sweep(args: argparse.Namespace, argv: list[str]) -> None:
     reserved = [flag for flag in extra if flag.split("=")[0] in SWEEP_SETS]
     if reserved:
         raise ValueError(f"the sweep sets {reserved} for each run itself")
-    build_parser().parse_args(["train", *extra, "--out", "-"])  # a bad flag fails here, not in every run
+    given = build_parser().parse_args(["train", *extra, "--out", "-"])  # a bad flag fails here, not in every run
+    device = given.device or TrainConfig.device
+    if args.backend == "ray" and device != "cpu":
+        raise ValueError(f"--device {device}: the Ray tasks of a sweep ask Ray for CPUs only, so they see no GPU")
+    if args.backend != "ray":
+        resolve_device(device)  # "cuda" on a machine without CUDA fails here, not in every run
     if args.processes is not None:
         check_int("--processes", args.processes, 1)
     check_int("--torch-threads", args.torch_threads, 1)

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode
 
+from goalprox_tutorial.devices import device_of
 from goalprox_tutorial.tasks import fetch, make_env
 
 EVAL_SEED_START = 1_000_000  # far from training seeds (run seed * 10_000 + env index) and demo seeds
@@ -71,15 +72,18 @@ def check_seeds_apart(seed: int, num_envs: int, eval_episodes: int) -> None:
 
 @contextlib.contextmanager
 def seeded_sampling(seed: int) -> Iterator[None]:
-    """Seed torch's global generator (a stochastic policy's action sampling) with ``seed`` inside
-    the block, and put the caller's generator state back afterwards: evaluation must not change
-    training's random numbers."""
+    """Seed torch's global generators (a stochastic policy's action sampling, on the CPU or CUDA)
+    with ``seed`` inside the block, and put the caller's generator states back afterwards:
+    evaluation must not change training's random numbers."""
     generator_state = torch.random.get_rng_state()
+    cuda_states = torch.cuda.get_rng_state_all() if torch.cuda.is_initialized() else None
     torch.manual_seed(seed)
     try:
         yield
     finally:
         torch.random.set_rng_state(generator_state)
+        if cuda_states is not None:
+            torch.cuda.set_rng_state_all(cuda_states)
 
 
 # observe(env, obs, running): called after every evaluation step with the batched env, its new
@@ -103,16 +107,18 @@ def goal_completion(
     coverage 1.0 whatever the demonstrations covered, or the run's noise factor).
     ``seed`` seeds the action sampling of the stochastic policy. ``observe`` (e.g. a
     ``FetchPickProbe``) watches every step. Observation statistics are frozen: nothing here
-    updates the model.
+    updates the model. The model acts where its weights are (``devices.device_of``), the
+    environments step on the CPU.
     """
+    device = device_of(model)
     env = make_env(task, num_envs=episodes, **env_params)
     obs, _ = env.reset(seed=eval_seeds(episodes).tolist())
     finished = np.zeros(episodes, dtype=bool)
     succeeded = np.zeros(episodes, dtype=bool)
     with seeded_sampling(seed):
         while not finished.all():
-            actions, _ = model.act(torch.as_tensor(obs), deterministic=deterministic)
-            obs, _, terminated, truncated, info = env.step(actions.numpy())
+            actions, _ = model.act(torch.as_tensor(obs).to(device), deterministic=deterministic)
+            obs, _, terminated, truncated, info = env.step(actions.cpu().numpy())
             succeeded |= info["success"] & ~finished
             finished |= terminated | truncated
             if observe is not None:  # copies whose episode ended this step already show their next one
@@ -128,6 +134,7 @@ def successful_episodes(
     order: each as its environment seed and its states (T + 1, *state), from the start to the last
     step (the goal state on a task that ends on success). All ``tries`` episodes run at once; a copy
     whose episode has ended goes on stepping, and its extra steps are dropped."""
+    device = device_of(model)
     seeds = eval_seeds(tries)
     env = make_env(task, num_envs=tries, autoreset_mode=AutoresetMode.DISABLED, **env_params)
     obs, _ = env.reset(seed=seeds.tolist())
@@ -135,8 +142,8 @@ def successful_episodes(
     succeeded = np.zeros(tries, dtype=bool)
     with seeded_sampling(0):
         while not lengths.all():
-            actions, _ = model.act(torch.as_tensor(obs), deterministic=deterministic)
-            obs, _, terminated, truncated, info = env.step(actions.numpy())
+            actions, _ = model.act(torch.as_tensor(obs).to(device), deterministic=deterministic)
+            obs, _, terminated, truncated, info = env.step(actions.cpu().numpy())
             states.append(obs)
             running = lengths == 0
             succeeded |= info["success"] & running

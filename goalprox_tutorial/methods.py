@@ -44,12 +44,13 @@ def make_reward_source(
     demos: Demonstrations | None,
     generator: torch.Generator,
     policy: ActorCritic | None = None,
+    device: torch.device | str = "cpu",
 ) -> RewardSource:
     """The reward source of ``config.method``, given only its own settings: goal proximity, a
-    discriminator, the bfs-oracle or the task's own reward (these two need no ``demos``). A
-    discriminator with ``discriminator.inputs="policy"`` reads its states through the running
-    statistics of ``policy`` (the run's, ``training.make_learner``), shared; without one, through
-    a fresh policy's."""
+    discriminator, the bfs-oracle or the task's own reward (these two need no ``demos``), its networks
+    on ``device`` (``training.make_learner``: the run's). A discriminator with
+    ``discriminator.inputs="policy"`` reads its states through the running statistics of ``policy``
+    (the run's), shared; without one, through a fresh policy's."""
     num_actions = get_task(config.task).num_actions
     if config.method == "goalprox":
         return make_goal_proximity(
@@ -59,6 +60,7 @@ def make_reward_source(
             config.max_steps,
             num_actions=num_actions,
             cut_agent_at_goal=config.cut_agent_at_goal,
+            device=device,
         )
     if config.method == "bfs-oracle":
         return BFSOracleReward()
@@ -67,7 +69,14 @@ def make_reward_source(
     if config.method in DISCRIMINATOR_METHODS:
         policy_stats = None if policy is None else policy.obs_rms
         return DiscriminatorReward(
-            demos, config.method, config.discriminator, generator, num_actions, config.cut_agent_at_goal, policy_stats
+            demos,
+            config.method,
+            config.discriminator,
+            generator,
+            num_actions,
+            config.cut_agent_at_goal,
+            policy_stats,
+            device,
         )
     raise ValueError(f"unknown method {config.method!r}; expected one of {list(PPO_METHODS)}")
 

@@ -304,7 +304,7 @@ def ppo_update(
     totals = dict.fromkeys(("policy", "value", "entropy", "approx_kl", "clip_fraction"), 0.0)
     first_minibatch_kl = None  # before any step: ~0 when the batch came from this very policy
     for _ in range(config.epochs):
-        order = torch.randperm(size, generator=generator)
+        order = torch.randperm(size, generator=generator).to(batch["advantages"].device)  # CPU draws, any device
         for start in range(0, minibatch * config.minibatches, minibatch):
             idx = order[start : start + minibatch]
             advantages = batch["advantages"][idx]

@@ -169,7 +169,7 @@ def pretrain_offline(
     expert ``states`` (N, *state) with their ``labels`` (N,). Returns the loss of every step."""
     losses = []
     for _ in range(epochs):
-        order = torch.randperm(len(states), generator=generator)
+        order = torch.randperm(len(states), generator=generator).to(states.device)  # CPU draws, any device
         for start in range(0, len(states), batch_size):
             idx = order[start : start + batch_size]
             loss = offline_loss(ensemble(states[idx]).float(), labels[idx])
@@ -218,18 +218,20 @@ class GoalProximityReward(RewardSource):
         horizon: int,
         num_actions: int = 0,
         cut_agent_at_goal: bool = True,
+        device: torch.device | str = "cpu",
     ) -> None:
         """``horizon``: the episode length H (linear labels); ``num_actions``: of a discrete task
-        (the one-hot width of its actions, for the f(s, a) variant)."""
+        (the one-hot width of its actions, for the f(s, a) variant); ``device``: of the ensemble, the
+        expert states and every update (the rollouts' device). The generator stays on the CPU."""
         self._check_variants(config)
         self.config, self.generator, self.horizon, self.num_actions = config, generator, horizon, num_actions
         self.cut_agent_at_goal = cut_agent_at_goal
         states, labels = expert_states_and_labels(demos.without_actions(), config.delta, config.label_kind, horizon)
-        self.expert_states = self._expert_inputs(demos, torch.as_tensor(states))  # (N_e, *input)
-        self.expert_labels = torch.as_tensor(labels)  # (N_e,)
+        self.expert_states = self._expert_inputs(demos, torch.as_tensor(states)).to(device)  # (N_e, *input)
+        self.expert_labels = torch.as_tensor(labels).to(device)  # (N_e,)
         self.ensemble = ProximityEnsemble(
             tuple(self.expert_states.shape[1:]), config.ensemble_size, config.encoder, config.head
-        )
+        ).to(device)
         self.optimizer = torch.optim.Adam(self.ensemble.parameters(), lr=config.lr, fused=True)
         self.agent_buffer = StateBuffer(config.agent_buffer_size)
 

@@ -109,7 +109,7 @@ class ActionInput:
         next_actions = torch.cat([rollout.actions[1:], torch.zeros_like(rollout.actions[:1])])
         next_valid = ~rollout.dones.clone()
         next_valid[-1] = False
-        acted = torch.ones(steps * envs, dtype=torch.bool)
+        acted = torch.ones(steps * envs, dtype=torch.bool, device=states.device)
         now = with_actions(states.flatten(0, 1), rollout.actions.flatten(0, 1), acted, self.num_actions)
         nxt = with_actions(following.flatten(0, 1), next_actions.flatten(0, 1), next_valid.flatten(), self.num_actions)
         return now.reshape(steps, envs, *now.shape[1:]), nxt.reshape(steps, envs, *nxt.shape[1:])
@@ -161,7 +161,7 @@ class WithSuccess:
         for states, success, with_final in self.episodes.finished(rollout, kept):
             if success and with_final:
                 labels = proximity_labels(len(states) - 1, config.delta, config.label_kind, self.horizon)
-                self.successes.add(states=states, labels=torch.as_tensor(labels))
+                self.successes.add(states=states, labels=torch.as_tensor(labels).to(states.device))
             elif config.agent_data == "episodes" or not with_final:
                 self.agent_buffer.add(states)
             else:

@@ -50,7 +50,7 @@ INDEX_COLUMNS = (
     "commit",
 )
 # settings that say how a run was computed, not what it computes: not "what a variant changes"
-_NOT_PROTOCOL = ("seed", "variant", "torch_threads")
+_NOT_PROTOCOL = ("seed", "variant", "torch_threads", "device")
 # the paper's finding for each of its ablations (a paraphrase; Figures 8-10), by preset
 PAPER_FINDINGS = {
     "no-online": "lower without it on every task (Fig. 8)",

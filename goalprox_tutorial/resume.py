@@ -128,7 +128,8 @@ def save_resume_state(directory: Path, state: dict[str, Any]) -> None:
 
 
 def load_resume_state(directory: Path) -> dict[str, Any] | None:
-    """The state in ``directory / RESUME_FILE``, or None if there is none (or it cannot be read)."""
+    """The state in ``directory / RESUME_FILE``, or None if there is none (or it cannot be read: a
+    run on a GPU resumes on a GPU; elsewhere it starts over). Tensors load on the device they were saved from."""
     path = directory / RESUME_FILE
     if not path.is_file():
         return None
@@ -152,6 +153,7 @@ def save_point(run: Any, learner: Any, update: int) -> None:
         "metrics": capture(run.metrics),
         "wall_time_s": run.metrics[-1]["wall_time_s"],
         "torch_rng": torch.get_rng_state(),
+        **({"cuda_rng": torch.cuda.get_rng_state_all()} if torch.cuda.is_initialized() else {}),
         "learner": capture(learner),
     }
     save_resume_state(run.out, state)
@@ -177,6 +179,8 @@ def resume_point(run: Any, learner: Any) -> int:
     if isinstance(learner, dict):  # a trainer's named parts: the ones not loaded in place are replaced
         learner.update(restored)
     torch.set_rng_state(state["torch_rng"])
+    if "cuda_rng" in state:
+        torch.cuda.set_rng_state_all(state["cuda_rng"])
     return int(state["update"])
 
 

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode
 
+from goalprox_tutorial.devices import device_of
 from goalprox_tutorial.networks import in_chunks
 from goalprox_tutorial.ppo import ActorCritic
 
@@ -103,6 +104,11 @@ def collect_rollout(
     final observation of an episode in ``info["final_obs"]``). ``Rollout.after_goal`` comes from
     the env's ``reached_goal`` where it has one (the task envs), else it is all False.
 
+    The policy acts where its weights are (``devices.device_of``): each step moves the batch of
+    observations there once and the actions back once; what the env reports (ends, successes, final
+    observations) is stacked on the host and moved once per rollout. The rollout's tensors are all on
+    the policy's device.
+
     Returns the rollout and the observation to continue from.
     """
     mode = getattr(env, "metadata", {}).get("autoreset_mode")
@@ -112,18 +118,19 @@ def collect_rollout(
             f"observation of every episode), got {mode}; e.g. gymnasium.vector.SyncVectorEnv(fns, "
             f"autoreset_mode=AutoresetMode.SAME_STEP)"
         )
+    device = device_of(model)
     no_goal = np.zeros(len(obs), dtype=bool)
     states, actions, log_probs, terminated, truncated, after_goal, success = [], [], [], [], [], [], []
     finals, final_index, values = [], [], []
     for t in range(num_steps):
-        obs_tensor = torch.as_tensor(obs)
+        obs_tensor = torch.as_tensor(obs).to(device)  # one copy of every env's observation
         after_goal.append(torch.as_tensor(getattr(env, "reached_goal", no_goal).copy()))
         if with_values:
             action, log_prob, value = model.act_with_value(obs_tensor)
             values.append(value)
         else:
             action, log_prob = model.act(obs_tensor)
-        obs, _, term, trunc, info = env.step(action.numpy())
+        obs, _, term, trunc, info = env.step(action.cpu().numpy())  # one copy back
         states.append(obs_tensor)
         actions.append(action)
         log_probs.append(log_prob)
@@ -140,13 +147,15 @@ def collect_rollout(
         states=torch.stack(states),
         actions=torch.stack(actions),
         log_probs=torch.stack(log_probs),
-        terminated=torch.stack(terminated),
-        truncated=torch.stack(truncated),
-        final_states=torch.cat(finals) if finals else torch.zeros((0, *state_shape), dtype=torch.as_tensor(obs).dtype),
-        final_index=torch.cat(final_index) if final_index else torch.zeros((0, 2), dtype=torch.long),
-        last_states=torch.as_tensor(obs),
-        after_goal=torch.stack(after_goal),
-        success=torch.stack(success),
+        terminated=torch.stack(terminated).to(device),
+        truncated=torch.stack(truncated).to(device),
+        final_states=(
+            torch.cat(finals) if finals else torch.zeros((0, *state_shape), dtype=torch.as_tensor(obs).dtype)
+        ).to(device),
+        final_index=(torch.cat(final_index) if final_index else torch.zeros((0, 2), dtype=torch.long)).to(device),
+        last_states=torch.as_tensor(obs).to(device),
+        after_goal=torch.stack(after_goal).to(device),
+        success=torch.stack(success).to(device),
         values=torch.stack(values) if with_values else None,
     )
     return rollout, obs
@@ -200,7 +209,8 @@ class RewardSource:
 class RingBuffer:
     """FIFO of the last ``capacity`` rows of named tensors, sampled uniformly: the replay of every
     learner in the package (agent states of Eq. 2 and of the discriminators' data, SQIL's
-    transitions)."""
+    transitions). Its rows live on the device of the first ``add``'s tensors; the random draws of
+    ``sample`` are the CPU generator's on any device."""
 
     def __init__(self, capacity: int) -> None:
         self.capacity = capacity
@@ -216,8 +226,11 @@ class RingBuffer:
         if not count:
             return
         if not self.data:
-            self.data = {name: torch.zeros((self.capacity, *v.shape[1:]), dtype=v.dtype) for name, v in batch.items()}
-        slots = (self._next + torch.arange(count)) % self.capacity
+            self.data = {
+                name: torch.zeros((self.capacity, *v.shape[1:]), dtype=v.dtype, device=v.device)
+                for name, v in batch.items()
+            }
+        slots = (self._next + torch.arange(count)) % self.capacity  # on the CPU: indices of any device's rows
         for name, value in batch.items():
             self.data[name][slots] = value
         self._next = int(slots[-1] + 1) % self.capacity

@@ -1,5 +1,5 @@
 """A run's plumbing, shared by every trainer (Algorithm 1 and the baselines without PPO):
-validation, threads, seeding and precision (``start_run``), evaluations logged to
+validation, threads, device, seeding and precision (``start_run``), evaluations logged to
 ``metrics.csv``, and the final files (``checkpoint.pt``, ``final.json`` with provenance and the
 sha256 of ``checkpoint.pt``, which ``load_checkpoint`` checks before it unpickles anything).
 """
@@ -23,6 +23,7 @@ import torch
 from goalprox_tutorial.artifacts import atomic_write, provenance
 from goalprox_tutorial.config import TrainConfig
 from goalprox_tutorial.demos import Demonstrations, load_demos
+from goalprox_tutorial.devices import on_cpu, resolve_device
 from goalprox_tutorial.evaluation import FetchPickProbe, Policy, check_seeds_apart, goal_completion
 from goalprox_tutorial.rollouts import RewardSource
 from goalprox_tutorial.tasks import get_task, navigation
@@ -51,12 +52,14 @@ def write_metrics(path: Path, metrics: list[dict[str, float]]) -> None:
 
 @dataclass
 class Run:
-    """A run in progress (made by ``start_run``): its config, output directory (or None),
-    precision context, random generator, provenance at the start, clock, and the metric rows
-    logged so far. ``train`` and the baselines without PPO evaluate and finish through it."""
+    """A run in progress (made by ``start_run``): its config, output directory (or None), device
+    (``config.device`` resolved), precision context, random generator (on the CPU whatever the device:
+    the same draws everywhere), provenance at the start, clock, and the metric rows logged so far.
+    ``train`` and the baselines without PPO evaluate and finish through it."""
 
     config: TrainConfig
     out: Path | None
+    device: torch.device
     autocast: contextlib.AbstractContextManager
     generator: torch.Generator
     started: dict[str, Any]
@@ -93,11 +96,12 @@ class Run:
         self, model: torch.nn.Module, checkpoint: dict[str, Any], reward_source: RewardSource | None = None
     ) -> TrainResult:
         """Write ``checkpoint.pt`` (``{"policy": model, **checkpoint, "config"}``, state dicts
-        only), then ``final.json`` with its ``checkpoint_sha256``; return the result."""
+        only, their tensors on the CPU), then ``final.json`` with its ``checkpoint_sha256``; return the result."""
         result = TrainResult(model, reward_source or RewardSource(), self.metrics, self.config)
         if self.out is not None:
             buffer = io.BytesIO()
-            torch.save({"policy": model.state_dict(), **checkpoint, "config": self.config.to_dict()}, buffer)
+            saved = {"policy": model.state_dict(), **checkpoint, "config": self.config.to_dict()}
+            torch.save(on_cpu(saved), buffer)
             atomic_write(self.out / CHECKPOINT_FILE, buffer.getvalue())
             summary = final_summary(result, self.started)
             summary["checkpoint_sha256"] = hashlib.sha256(buffer.getvalue()).hexdigest()
@@ -111,22 +115,27 @@ def start_run(
     command: str,
     on_evaluation: Callable[[dict[str, float]], bool | None] | None,
 ) -> Run:
-    """Validate, set threads, seed, pick the precision and take the provenance of a run; write
-    ``config.json``. Every trainer (``train`` and the baselines without PPO) starts here."""
+    """Validate, set threads, pick the device, seed, pick the precision and take the provenance of a
+    run (its machine with the device used); write ``config.json``. Every trainer (``train`` and the
+    baselines without PPO) starts here."""
     config.validate()
     check_seeds_apart(config.seed, config.num_envs, config.eval_episodes)
+    device = resolve_device(config.device)  # "cuda" without CUDA: an error before anything is written
     if config.torch_threads:
         torch.set_num_threads(config.torch_threads)
     torch.manual_seed(config.seed)
     # No weight cache: parameters change inside the autocast region (optimiser steps), and a
     # cached bfloat16 copy would silently keep the old weights.
     autocast = (
-        torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=False)
+        torch.autocast(device.type, dtype=torch.bfloat16, cache_enabled=False)
         if config.precision == "bf16"
         else contextlib.nullcontext()
     )
     out = Path(out_dir) if out_dir is not None else None
     started = provenance(command)  # commit and date as the run starts
+    started["machine"]["device"] = str(device)  # the device used; config.json has the one asked for
+    if device.type == "cuda":
+        started["machine"]["gpu"] = torch.cuda.get_device_name(device)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         config_text = json.dumps(config.to_dict(), indent=2) + "\n"
@@ -136,6 +145,7 @@ def start_run(
     return Run(
         config,
         out,
+        device,
         autocast,
         torch.Generator().manual_seed(config.seed),
         started,
@@ -173,6 +183,7 @@ def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
     matches the ``checkpoint_sha256`` in ``final.json``; a mismatch is a ``CheckpointError`` naming
     the file. Where ``final.json`` has no ``checkpoint_sha256``, a committed checkpoint is
     checked against ``data/results/SHA256SUMS``; others load unchecked (still ``weights_only=True``).
+    The tensors load on the CPU, wherever the run trained.
     A missing ``checkpoint.pt`` or ``final.json`` (a run that did not finish) is a ``FileNotFoundError``.
     """
     directory = Path(run_dir)
@@ -196,7 +207,7 @@ def load_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
             "belongs to another run"
         )
     try:
-        return torch.load(io.BytesIO(data), weights_only=True)
+        return torch.load(io.BytesIO(data), weights_only=True, map_location="cpu")
     except Exception as error:  # a checkpoint that is not plain tensors: one line naming the file
         message = " ".join(str(error).split())[:200]
         raise CheckpointError(f"{path} could not be loaded with weights_only=True: {message}") from None

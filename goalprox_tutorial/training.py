@@ -40,6 +40,7 @@ from goalprox_tutorial.config import (  # noqa: F401  (re-exported: the settings
     PRESETS,
     TrainConfig,
 )
+from goalprox_tutorial.devices import device_of, resolve_device
 from goalprox_tutorial.experiments import config_from_json, read_metrics
 from goalprox_tutorial.methods import make_reward_source, train_without_ppo  # noqa: F401 (re-exported)
 from goalprox_tutorial.ppo import ActorCritic, RunningMeanStd, compute_gae, ppo_update
@@ -69,10 +70,10 @@ class ReturnNormalizer:
     sqrt(Var[G] + 1e-8), with no mean subtracted, so the sign of a reward is kept.
     """
 
-    def __init__(self, num_envs: int, gamma: float) -> None:
+    def __init__(self, num_envs: int, gamma: float, device: torch.device | str = "cpu") -> None:
         self.gamma = gamma
-        self.returns = torch.zeros(num_envs, dtype=torch.float64)
-        self.rms = RunningMeanStd(())
+        self.returns = torch.zeros(num_envs, dtype=torch.float64, device=device)
+        self.rms = RunningMeanStd(()).to(device)
 
     def __call__(self, rewards: torch.Tensor, dones: torch.Tensor) -> torch.Tensor:
         """rewards, dones: (T, N). Returns normalised rewards (T, N)."""
@@ -151,17 +152,21 @@ class Learner:
 def make_learner(config: TrainConfig, generator: torch.Generator, reward_source: RewardSource | None = None) -> Learner:
     """Env -> policy -> reward source (``make_reward_source`` unless one is given; a discriminator
     on the policy's normalised states shares its statistics) -> optimiser, in this order (the order
-    fixes the random numbers of a seed)."""
+    fixes the random numbers of a seed). The policy, the reward source and the return normaliser live
+    on ``config.device`` (a reward source of one's own gets its rollouts there); the env on the CPU."""
+    device = resolve_device(config.device)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
-    model = policy_network(config)
+    model = policy_network(config).to(device)
     if config.init_policy:  # a second stage: after the fresh initialisation, so a seed draws the same numbers
         model.load_state_dict(initial_policy(config))
     if reward_source is None:
         demos = None if config.method in CONTROL_METHODS else load_training_demos(config)
-        reward_source = make_reward_source(config, demos, generator, policy=model)
+        reward_source = make_reward_source(config, demos, generator, policy=model, device=device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.ppo.learning_rate, eps=1e-5, fused=True)
-    normalizer = ReturnNormalizer(config.num_envs, config.ppo.gamma) if config.normalize_rewards else RawRewards()
+    normalizer = (
+        ReturnNormalizer(config.num_envs, config.ppo.gamma, device) if config.normalize_rewards else RawRewards()
+    )
     return Learner(config, env, obs, model, optimizer, reward_source, normalizer, generator)
 
 
@@ -291,8 +296,8 @@ def load_trained(run_dir: str | os.PathLike) -> TrainResult:
     """A finished run of goalprox, a discriminator baseline, BC, BCO, GoalGAIL or DDPG + HER, rebuilt
     without retraining: its config (``config.json``), metrics, policy (GoalGAIL, DDPG + HER: the
     deterministic actor) and trained reward source (``checkpoint.pt``, checked by
-    ``runs.load_checkpoint``). The reward source of the methods with their own trainers is a
-    ``RewardSource()``."""
+    ``runs.load_checkpoint``), on the CPU wherever it trained. The reward source of the methods with
+    their own trainers is a ``RewardSource()``."""
     directory = Path(run_dir)
     checkpoint = load_checkpoint(directory)  # first: a clear error for an unfinished run
     config = config_from_json(json.loads((directory / "config.json").read_text()))
@@ -335,9 +340,11 @@ def deterministic_actions(model: torch.nn.Module) -> Callable[[np.ndarray], np.n
     """A policy's deterministic actions as a function of numpy states (N, *state) -> (N, ...), for
     experts and ``rendering.episode_frames``."""
 
+    device = device_of(model)
+
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():
-            actions, _ = model.act(torch.as_tensor(obs), deterministic=True)
-        return actions.numpy()
+            actions, _ = model.act(torch.as_tensor(obs).to(device), deterministic=True)
+        return actions.cpu().numpy()
 
     return act

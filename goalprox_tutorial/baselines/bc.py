@@ -33,6 +33,7 @@ from tqdm.auto import tqdm
 
 from goalprox_tutorial.baselines.common import expert_transitions
 from goalprox_tutorial.config import TrainConfig
+from goalprox_tutorial.devices import device_of
 from goalprox_tutorial.ppo import ActorCritic
 from goalprox_tutorial.runs import TrainResult, load_training_demos, start_run
 from goalprox_tutorial.tasks import get_task
@@ -134,10 +135,12 @@ def clone(
     progress: bool = False,
 ) -> dict[str, float]:
     """BC of ``model`` on transitions (K, *state), (K,) of trajectories ``trajectory`` (K,), split
-    by trajectory into (training, validation) indices ``split``, with ``config``'s settings.
-    Returns the logs of the best epoch, keyed ``bc/...``."""
-    train_mask = torch.isin(trajectory, torch.as_tensor(split[0]))
-    validation_mask = torch.isin(trajectory, torch.as_tensor(split[1]))
+    by trajectory into (training, validation) indices ``split``, with ``config``'s settings, on the
+    model's device. Returns the logs of the best epoch, keyed ``bc/...``."""
+    device = device_of(model)
+    states, actions = states.to(device), actions.to(device)
+    train_mask = torch.isin(trajectory, torch.as_tensor(split[0])).to(device)
+    validation_mask = torch.isin(trajectory, torch.as_tensor(split[1])).to(device)
     if config.policy.normalize_obs:  # statistics of the training states, frozen from then on
         model.obs_rms.update(states[train_mask].float())
     result = behavioural_cloning(
@@ -176,7 +179,7 @@ def train_bc(
         raise ValueError(f"BC needs the expert's actions; {config.demos_path()} has none")
     expert = expert_transitions(demos)
     split = split_by_trajectory(len(demos), config.bc.validation_fraction, config.seed)
-    model = policy_network(config)
+    model = policy_network(config).to(run.device)
     with run.autocast:
         logs = clone(model, expert.states, expert.actions, expert.trajectory, split, config, run.generator, progress)
     run.evaluate(model, 0, logs)  # no environment interaction

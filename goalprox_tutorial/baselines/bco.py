@@ -61,19 +61,21 @@ from goalprox_tutorial.tasks import get_task, make_env
 
 
 class UniformPolicy:
-    """Uniformly random actions over ``action_space`` (BCO's first round); ``act`` as
-    ``ppo.ActorCritic.act``: discrete (B,) int64, continuous (B, action_dim) in the box."""
+    """Uniformly random actions over ``action_space`` (BCO's first round), drawn on ``device`` (where
+    a rollout then keeps them); ``act`` as ``ppo.ActorCritic.act``: discrete (B,) int64, continuous
+    (B, action_dim) in the box."""
 
-    def __init__(self, action_space: gym.Space) -> None:
-        self.action_space = action_space
+    def __init__(self, action_space: gym.Space, device: torch.device | str = "cpu") -> None:
+        self.action_space, self.device = action_space, torch.device(device)
 
     def act(self, states: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
-        space, count = self.action_space, len(states)
+        space, count, device = self.action_space, len(states), self.device
         if isinstance(space, gym.spaces.Discrete):
-            return torch.randint(int(space.n), (count,)), torch.full((count,), -math.log(space.n))
-        low, high = torch.as_tensor(space.low), torch.as_tensor(space.high)
-        actions = low + (high - low) * torch.rand(count, *space.shape)
-        return actions, torch.full((count,), -float(torch.log(high - low).sum()))
+            actions = torch.randint(int(space.n), (count,), device=device)
+            return actions, torch.full((count,), -math.log(space.n), device=device)
+        low, high = torch.as_tensor(space.low).to(device), torch.as_tensor(space.high).to(device)
+        actions = low + (high - low) * torch.rand(count, *space.shape, device=device)
+        return actions, torch.full((count,), -float(torch.log(high - low).sum()), device=device)
 
 
 class InverseDynamics(nn.Module):
@@ -163,18 +165,19 @@ def train_bco(
     run = start_run(config, out_dir, command, on_evaluation)
     demos = load_training_demos(config).without_actions()  # learning from observation
     expert = expert_transitions(demos)
+    expert_states, expert_next_states = expert.states.to(run.device), expert.next_states.to(run.device)
     split = split_by_trajectory(len(demos), config.bc.validation_fraction, config.seed)
     spec = get_task(config.task)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
-    model = policy_network(config)
-    inverse = InverseDynamics(spec.state_shape, spec.action_space, config.bco.inverse_encoder)
+    model = policy_network(config).to(run.device)
+    inverse = InverseDynamics(spec.state_shape, spec.action_space, config.bco.inverse_encoder).to(run.device)
     optimizer = torch.optim.Adam(inverse.parameters(), lr=config.bco.inverse_lr)
 
     steps_per_rollout = config.num_envs * config.num_steps
     budget = config.total_steps // steps_per_rollout  # in rollouts
     round_rollouts, done = math.ceil(config.bco.pre_steps / steps_per_rollout), 0
-    explorer: Policy = UniformPolicy(spec.action_space)
+    explorer: Policy = UniformPolicy(spec.action_space, run.device)
     run.evaluate(model, 0, {})
     bar = tqdm(
         total=budget * steps_per_rollout, desc=f"bco {config.task}", unit="step", unit_scale=True, disable=not progress
@@ -199,8 +202,8 @@ def train_bco(
                 successes, episodes = successes + int(rollout.terminated.sum()), episodes + int(rollout.dones.sum())
                 bar.update(steps_per_rollout)
             done += round_rollouts
-            inferred = inverse.infer(expert.states, expert.next_states)
-            logs = clone(model, expert.states, inferred, expert.trajectory, split, config, run.generator)
+            inferred = inverse.infer(expert_states, expert_next_states)
+            logs = clone(model, expert_states, inferred, expert.trajectory, split, config, run.generator)
         logs = {
             "train/success_rate": successes / max(episodes, 1),
             "train/episodes": episodes,

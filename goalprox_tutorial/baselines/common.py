@@ -109,8 +109,9 @@ class TransitionBuffer(RingBuffer):
         super().add(states=states, actions=actions, next_states=next_states, terminated=terminated)
 
     def sample(self, count: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
-        """``count`` transitions drawn uniformly, with ``rewards`` (count,)."""
-        return {**super().sample(count, generator), "rewards": torch.full((count,), self.reward)}
+        """``count`` transitions drawn uniformly, with ``rewards`` (count,) on their device."""
+        sampled = super().sample(count, generator)
+        return {**sampled, "rewards": torch.full((count,), self.reward, device=sampled["states"].device)}
 
 
 def balanced_batch(

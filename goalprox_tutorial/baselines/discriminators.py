@@ -82,7 +82,9 @@ def discriminator_inputs(
         return stack_pairs(states, next_states)
     if method == "gail":
         # one-hot planes on grids; continuous actions appended, clipped to [-1, 1] as executed
-        return with_actions(states, actions, torch.ones(len(states), dtype=torch.bool), num_actions)
+        return with_actions(
+            states, actions, torch.ones(len(states), dtype=torch.bool, device=states.device), num_actions
+        )
     raise ValueError(f"unknown discriminator method {method!r}; expected one of {list(USES_ACTIONS)}")
 
 
@@ -118,11 +120,13 @@ class DiscriminatorReward(RewardSource):
         num_actions: int = 0,
         cut_agent_at_goal: bool = True,
         policy_stats: RunningMeanStd | None = None,
+        device: torch.device | str = "cpu",
     ) -> None:
         """``num_actions``: the task's number of actions (the one-hot width of discrete actions in GAIL's D(s, a)).
         ``policy_stats``: the policy's running state statistics (``ActorCritic.obs_rms``), which
         ``config.inputs="policy"`` reads, shared, not copied; without them, a fresh policy's (mean 0,
-        variance 1), which nothing updates."""
+        variance 1), which nothing updates. ``device``: of D, the expert inputs and every update (the
+        rollouts' and the policy's); D is built on the CPU first, so its initial weights are a seed's on any device."""
         if method not in USES_ACTIONS:
             raise ValueError(f"unknown discriminator method {method!r}; expected one of {list(USES_ACTIONS)}")
         if config.inputs not in DISCRIMINATOR_INPUTS:
@@ -153,7 +157,11 @@ class DiscriminatorReward(RewardSource):
             self.input_stats.update(self.expert_inputs)
         self.policy_stats = None  # inputs "policy": the policy's running state statistics, shared
         if config.inputs == "policy":
-            self.policy_stats = RunningMeanStd(tuple(expert.states.shape[1:])) if policy_stats is None else policy_stats
+            fresh = policy_stats is None
+            self.policy_stats = RunningMeanStd(tuple(expert.states.shape[1:])).to(device) if fresh else policy_stats
+        self.expert_inputs, self.network = self.expert_inputs.to(device), self.network.to(device)
+        if self.input_stats is not None:
+            self.input_stats.to(device)
         self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.lr, fused=True)
 
     def logits(self, inputs: torch.Tensor) -> torch.Tensor:

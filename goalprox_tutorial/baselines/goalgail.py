@@ -118,15 +118,17 @@ def _train_ddpg_her(
     if config.state_layout != "paper":  # relabel and reached read the paper's FETCH state
         raise ValueError(f"{config.method} reads FETCH's paper state layout, not {config.state_layout!r}")
     run = start_run(config, out_dir, command, on_evaluation)
+    device = run.device
     spec = get_task(config.task)
     state_dim, action_dim = spec.state_shape[0], int(np.prod(spec.action_space.shape))
     if imitation:
         expert = expert_transitions(load_training_demos(config).without_actions())  # D reads (s, s') only
         expert_end = torch.as_tensor(np.cumsum(np.bincount(expert.trajectory.numpy())) - 1)[expert.trajectory]
+        expert_states, expert_next_states = expert.states.to(device), expert.next_states.to(device)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
 
-    actor, critic = ddpg_actor(config), Critic(state_dim, action_dim, g)
+    actor, critic = ddpg_actor(config).to(device), Critic(state_dim, action_dim, g).to(device)
     critic.normalizer = actor.normalizer  # one set of state statistics
     target_actor, target_critic = (
         copy.deepcopy(actor).requires_grad_(False),
@@ -138,13 +140,13 @@ def _train_ddpg_her(
     target_parameters = [*target_actor.parameters(), *target_critic.parameters()]
     source_parameters = [*actor.parameters(), *critic.parameters()]
     if imitation:
-        discriminator = mlp(2 * state_dim, 1, 64, 2, "tanh", orthogonal=False)
+        discriminator = mlp(2 * state_dim, 1, 64, 2, "tanh", orthogonal=False).to(device)
         disc_optimizer = torch.optim.Adam(discriminator.parameters(), lr=g.discriminator_lr, fused=True)
     explorer = Explorer(actor, g.random_steps, g.random_probability, g.action_noise)
-    replay = EpisodeReplay(g.buffer_size, state_dim, action_dim)
-    staged = EpisodeReplay(config.num_envs * config.max_steps, state_dim, action_dim)  # episodes in progress
-    lengths = torch.zeros(config.num_envs, dtype=torch.long)  # steps staged per copy
-    copies = torch.arange(config.num_envs)
+    replay = EpisodeReplay(g.buffer_size, state_dim, action_dim, device)
+    staged = EpisodeReplay(config.num_envs * config.max_steps, state_dim, action_dim, device)  # episodes in progress
+    lengths = torch.zeros(config.num_envs, dtype=torch.long, device=device)  # steps staged per copy
+    copies = torch.arange(config.num_envs, device=device)
 
     def rewards_and_continuing(batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         if not imitation:
@@ -188,11 +190,11 @@ def _train_ddpg_her(
     def discriminator_step() -> dict[str, float]:
         e = torch.randint(len(expert.states), (g.discriminator_batch,), generator=run.generator)
         offsets = (torch.rand(len(e), generator=run.generator) * (expert_end[e] - e + 1)).long()
-        futures = expert.next_states[e + offsets].float()
+        futures = expert_next_states[e + offsets].float()  # drawn on the CPU, read on the device
         expert_in = torch.cat(
             [
-                relabel(config.task, expert.states[e].float(), futures),
-                relabel(config.task, expert.next_states[e].float(), futures),
+                relabel(config.task, expert_states[e].float(), futures),
+                relabel(config.task, expert_next_states[e].float(), futures),
             ],
             1,
         )

@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from goalprox_tutorial.config import DDPGConfig, TrainConfig
+from goalprox_tutorial.devices import device_of
 from goalprox_tutorial.ppo import RunningMeanStd
 from goalprox_tutorial.tasks import get_task
 from goalprox_tutorial.tasks.fetch import SUCCESS_DISTANCE as FETCH_SUCCESS
@@ -79,15 +80,16 @@ def critic_targets(
 
 class EpisodeReplay:
     """The last ``capacity`` transitions of finished episodes, added an episode at a time, each
-    knowing where its episode ends, so that a future step of the same episode can be drawn."""
+    knowing where its episode ends, so that a future step of the same episode can be drawn; on
+    ``device``, its random draws the CPU generator's."""
 
-    def __init__(self, capacity: int, state_dim: int, action_dim: int) -> None:
+    def __init__(self, capacity: int, state_dim: int, action_dim: int, device: torch.device | str = "cpu") -> None:
         self.capacity, self.count = capacity, 0  # count: transitions ever added
-        self.states = torch.zeros(capacity, state_dim)
-        self.next_states = torch.zeros(capacity, state_dim)
-        self.actions = torch.zeros(capacity, action_dim)
-        self.terminated = torch.zeros(capacity, dtype=torch.bool)
-        self.end = torch.zeros(capacity, dtype=torch.long)  # absolute index of the episode's last step
+        self.states = torch.zeros(capacity, state_dim, device=device)
+        self.next_states = torch.zeros(capacity, state_dim, device=device)
+        self.actions = torch.zeros(capacity, action_dim, device=device)
+        self.terminated = torch.zeros(capacity, dtype=torch.bool, device=device)
+        self.end = torch.zeros(capacity, dtype=torch.long, device=device)  # absolute index of the episode's last step
         self.episode_starts: list[int] = []  # absolute index of each added episode's first step
 
     def __len__(self) -> int:
@@ -98,7 +100,7 @@ class EpisodeReplay:
         length = len(states)
         if length > self.capacity:
             raise ValueError(f"an episode of {length} steps does not fit a replay of {self.capacity}")
-        index = torch.arange(self.count, self.count + length)
+        index = torch.arange(self.count, self.count + length, device=self.end.device)
         slots = index % self.capacity
         self.states[slots], self.next_states[slots] = states.float(), next_states.float()
         self.actions[slots], self.terminated[slots] = actions.float(), terminated
@@ -117,11 +119,13 @@ class EpisodeReplay:
         """The transitions at absolute ``index`` (B,), each relabelled with probability
         ``relabel_probability`` by the goal achieved at a uniformly drawn step from it to its
         episode's end (that step's next state)."""
+        device = self.end.device
+        index = index.to(device)
         slots = index % self.capacity
         end = self.end[slots]
-        offsets = (torch.rand(len(index), generator=generator) * (end - index + 1)).long()
+        offsets = (torch.rand(len(index), generator=generator).to(device) * (end - index + 1)).long()
         futures = self.next_states[(index + offsets) % self.capacity]
-        relabelled = torch.rand(len(index), generator=generator) < relabel_probability
+        relabelled = (torch.rand(len(index), generator=generator) < relabel_probability).to(device)
         states, next_states = self.states[slots], self.next_states[slots]
         new_states, new_next = relabel(task, states, futures), relabel(task, next_states, futures)
         choose = relabelled[:, None]
@@ -189,7 +193,7 @@ class DeterministicActor(nn.Module):
     @torch.no_grad()
     def act(self, states: torch.Tensor, deterministic: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         actions = self(states)
-        return actions, torch.zeros(len(actions))
+        return actions, torch.zeros(len(actions), device=actions.device)
 
 
 def ddpg_actor(config: TrainConfig) -> DeterministicActor:
@@ -222,6 +226,11 @@ class Explorer:
     noise: float
     steps: int = 0
 
+    @property
+    def device(self) -> torch.device:
+        """Where it acts (``devices.device_of``): its actor's device."""
+        return device_of(self.actor)
+
     @torch.no_grad()
     def act(self, states: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
         actions = self.actor(states)
@@ -230,7 +239,7 @@ class Explorer:
             actions = uniform
         else:
             noisy = (actions + self.noise * torch.randn_like(actions)).clamp(-1, 1)
-            random = torch.rand(len(actions)) < self.random_probability
+            random = torch.rand(len(actions), device=actions.device) < self.random_probability
             actions = torch.where(random[:, None], uniform, noisy)
         self.steps += len(states)
-        return actions, torch.zeros(len(actions))
+        return actions, torch.zeros(len(actions), device=actions.device)

@@ -24,7 +24,9 @@ class BFSOracleReward(RewardSource):
     NAVIGATION with a perfect dense reward -- a ceiling for any learned reward."""
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
-        distance = lambda states: torch.as_tensor(distances_from_states(states.numpy())).float()  # noqa: E731
+        def distance(states: torch.Tensor) -> torch.Tensor:  # computed on the host, returned to the states' device
+            return torch.as_tensor(distances_from_states(states.cpu().numpy())).float().to(states.device)
+
         now, following = evaluate_states(distance, rollout)
         return (now - following) / 10.0, {}
 
@@ -44,5 +46,5 @@ class TaskReward(RewardSource):
         self.reward = TASK_REWARDS[task]
 
     def rewards(self, rollout: Rollout) -> tuple[torch.Tensor, dict[str, float]]:
-        rewards = self.reward(rollout.next_states().numpy(), rollout.actions.numpy())
-        return torch.as_tensor(rewards, dtype=torch.float32), {}
+        rewards = self.reward(rollout.next_states().cpu().numpy(), rollout.actions.cpu().numpy())  # on the host
+        return torch.as_tensor(rewards, dtype=torch.float32).to(rollout.actions.device), {}

@@ -129,12 +129,14 @@ def train_sqil(
         raise ValueError(f"SQIL needs the expert's actions; {config.demos_path()} has none")
     data = expert_transitions(demos)
     expert = TransitionBuffer(len(data.states), reward=1.0)
-    expert.add(data.states, data.actions, data.next_states, data.terminal)
+    device = run.device
+    expert.add(data.states.to(device), data.actions.to(device), data.next_states.to(device), data.terminal.to(device))
     agent = TransitionBuffer(config.sqil.buffer_size, reward=0.0)
     spec = get_task(config.task)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     q_network = SoftQNetwork(spec.state_shape, spec.num_actions, config.policy.encoder, config.sqil.temperature)
+    q_network.to(device)
     target_network = copy.deepcopy(q_network).requires_grad_(False)
     optimizer = torch.optim.Adam(q_network.parameters(), lr=config.sqil.lr)
 

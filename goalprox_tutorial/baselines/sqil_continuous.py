@@ -86,7 +86,7 @@ class SquashedGaussianActor(nn.Module):
     def act(self, states: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
         if deterministic:
             mean, _ = self.net(self.normalize(states)).chunk(2, dim=-1)
-            return torch.tanh(mean), torch.zeros(len(states))
+            return torch.tanh(mean), torch.zeros(len(states), device=states.device)
         return self.sample(states)
 
 
@@ -120,15 +120,22 @@ def critic_targets(
 
 
 class SoftActorCritic:
-    """The actor, critics, target critics, learned temperature and their optimisers; ``update``
-    is one SAC step on a batch of transitions."""
+    """The actor, critics, target critics, learned temperature and their optimisers, on ``device``;
+    ``update`` is one SAC step on a batch of transitions."""
 
-    def __init__(self, state_mean: torch.Tensor, state_std: torch.Tensor, action_dim: int, config: TrainConfig) -> None:
+    def __init__(
+        self,
+        state_mean: torch.Tensor,
+        state_std: torch.Tensor,
+        action_dim: int,
+        config: TrainConfig,
+        device: torch.device | str = "cpu",
+    ) -> None:
         self.config = config.sqil
-        self.actor = SquashedGaussianActor(state_mean, state_std, action_dim)
-        self.critic = TwinQ(state_mean, state_std, action_dim)
+        self.actor = SquashedGaussianActor(state_mean, state_std, action_dim).to(device)
+        self.critic = TwinQ(state_mean, state_std, action_dim).to(device)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        self.log_alpha = torch.tensor(math.log(self.config.temperature), requires_grad=True)
+        self.log_alpha = torch.tensor(math.log(self.config.temperature), requires_grad=True, device=device)
         self.target_entropy = -float(action_dim)
         lr = self.config.lr
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr)
@@ -191,13 +198,16 @@ def train_sqil_continuous(
         raise ValueError(f"SQIL needs the expert's actions; {config.demos_path()} has none")
     data = expert_transitions(demos)
     expert = TransitionBuffer(len(data.states), reward=1.0)
-    expert.add(data.states, data.actions.float().clamp(-1, 1), data.next_states, data.terminal)
+    device = run.device
+    actions = data.actions.float().clamp(-1, 1)
+    expert.add(data.states.to(device), actions.to(device), data.next_states.to(device), data.terminal.to(device))
     agent = TransitionBuffer(config.sqil.buffer_size, reward=0.0)
     spec = get_task(config.task)
     env = make_env(config.task, num_envs=config.num_envs, **config.env_params())
     obs, _ = env.reset(seed=config.seed * 10_000)
     states = data.states.float()
-    sac = SoftActorCritic(states.mean(0), states.std(0) + 1e-3, int(np.prod(spec.action_space.shape)), config)
+    action_dim = int(np.prod(spec.action_space.shape))
+    sac = SoftActorCritic(states.mean(0), states.std(0) + 1e-3, action_dim, config, device)
 
     batched_steps = config.total_steps // config.num_envs
     half = config.sqil.batch_size // 2
