@@ -52,7 +52,7 @@ CONTROL_METHODS = ("bfs-oracle", "task-reward")  # PPO on a reward that is not l
 PPO_METHODS = ("goalprox", *DISCRIMINATOR_METHODS, *CONTROL_METHODS)
 METHODS = (*PPO_METHODS, "bc", "bco", "sqil", "goalgail", "ddpg-her")  # the last five have trainers of their own
 PRECISIONS = ("fp32", "bf16")
-DEVICES = ("cpu", "auto", "cuda")  # TrainConfig.device; runs.resolve_device picks the torch.device
+DEVICES = ("cpu", "auto", "cuda")  # TrainConfig.device; devices.resolve_device picks the torch.device
 SEED_LIMIT = 2**31 // 10_000  # a run resets its environments with seed * 10_000, which must fit in 32 bits
 
 
