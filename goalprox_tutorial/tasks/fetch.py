@@ -1,6 +1,6 @@
 """FETCH PUSH and FETCH PICK: the Fetch arm of gymnasium-robotics (appendix F.1, Table 1), batched.
 
-Introduced in ``notebooks/01_demonstrations.ipynb``.
+Introduced in ``notebooks/01b_mujoco_tasks.ipynb``.
 
 The robot, table and block are gymnasium-robotics' ``FetchPush-v4`` / ``FetchPickAndPlace-v4``
 MuJoCo models (mujoco < 3.12, see ``requirements.txt``), stepped as they step them: the action

@@ -1,6 +1,6 @@
 """MAZE2D: a point mass in the D4RL ``maze2d-medium`` maze (appendix F.1, Table 1), batched.
 
-Introduced in ``notebooks/01_demonstrations.ipynb``.
+Introduced in ``notebooks/01b_mujoco_tasks.ipynb``.
 
 The maze is gymnasium-robotics' ``PointMaze_Medium`` (the D4RL layout): an 8x8 grid of unit
 cells whose border and 18 inner cells are walls, leaving 26 free cells. Cell (row, col) has its
