@@ -1,5 +1,5 @@
-"""The package's shape: no import cycles between its modules, and Algorithm 1 takes a reward
-source of one's own."""
+"""The package's shape: no import cycles between its modules, none over ``MAX_MODULE_LINES``
+lines, and Algorithm 1 takes a reward source of one's own."""
 
 import ast
 import os
@@ -14,6 +14,7 @@ from goalprox_tutorial.rollouts import RewardSource, Rollout
 from goalprox_tutorial.training import TrainConfig, train
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "goalprox_tutorial"
+MAX_MODULE_LINES = 450  # a module a reader takes in at once; a longer one splits along a seam (issue 52)
 
 
 def module_name(path: pathlib.Path) -> str:
@@ -66,6 +67,13 @@ def test_the_package_has_no_import_cycle():
     graph = import_graph()
     assert "goalprox_tutorial.proximity" in graph["goalprox_tutorial.training"]  # the graph is read
     assert find_cycle(graph) is None, f"import cycle: {' -> '.join(find_cycle(graph))}"
+
+
+def test_no_module_is_over_the_line_limit():
+    lengths = {p.relative_to(PACKAGE.parent).as_posix(): len(p.read_text().splitlines()) for p in PACKAGE.rglob("*.py")}
+    assert len(lengths) > 40 and lengths["goalprox_tutorial/proximity.py"] > 100  # the modules are read
+    over = {name: n for name, n in sorted(lengths.items()) if n > MAX_MODULE_LINES}
+    assert not over, f"modules over {MAX_MODULE_LINES} lines (split each along a seam): {over}"
 
 
 def test_the_method_lives_in_proximity_py():
