@@ -362,8 +362,8 @@ def plot_sweep(
     else:
         ncols = min(columns, len(curves))
         nrows = -(-len(curves) // ncols)
-        width, height = 4.6 * ncols, 3.3 * nrows + 0.25 * legend_rows + 0.3
-        bottom = (0.25 * legend_rows + 0.3) / height
+        width, height = 4.6 * ncols, 3.3 * nrows + 0.25 * legend_rows + 0.1
+        bottom = (0.25 * legend_rows + 0.1) / height
     fig, grid = plt.subplots(nrows, ncols, figsize=(width, height), sharey=True, squeeze=False)
     axes = grid.reshape(1, -1)
     for ax in axes[0, len(curves) :]:

@@ -38,21 +38,21 @@ METHOD_COLORS: dict[str, str] = {  # every method of config.METHODS (a test chec
     "task-reward": "#7f7f7f",  # grey
 }
 
-# A variant's place in this order picks its shade and line style; the ablations of goal proximity
-# come first so that those drawn together differ in both. Presets missing here follow in
-# presets.PRESETS order.
+# A variant's place in this order picks its shade and line style, so that the variants drawn
+# together (notebook 04: the online update, delta, the ablations; GAIfO-s's inputs and spectral
+# norm) differ in both as far as they can. Presets missing here follow in presets.PRESETS order.
 _VARIANT_ORDER = (
+    "authors-online",
+    "delta0.8",
+    "delta0.9",
+    "delta0.99",
+    "delta0.95",
     "no-online",
     "no-uncertainty",
     "linear",
     "no-pretrain",
     "ranking",
     "action-input",
-    "authors-online",
-    "delta0.8",
-    "delta0.9",
-    "delta0.95",
-    "delta0.99",
     "authors",
     "spectral-norm",
     "standardized-inputs",
@@ -65,11 +65,12 @@ _VARIANT_ORDER = (
     "no-step-penalty",
 )
 VARIANTS = (*_VARIANT_ORDER, *(p for p in PRESETS if p not in _VARIANT_ORDER))
-_SHADES = (
-    (0.5, 0.0),
-    (1.45, 0.06),
-    (0.95, -0.09),
-)  # (lightness factor, hue shift) per shade: navy, indigo-light, teal for blue
+_SHADES = (  # (lightness, saturation, hue shift) of each shade: dark, light, greyed, dark and shifted
+    (0.55, 1.0, 0.0),
+    (1.4, 1.0, 0.02),
+    (0.95, 0.4, 0.0),
+    (0.8, 1.0, -0.035),
+)
 _VARIANT_LINESTYLES = ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))
 _BY_LENGTH = sorted(METHODS, key=len, reverse=True)  # "gaifo-s" before "gaifo"
 
@@ -87,10 +88,10 @@ def method_of(label: str) -> tuple[str | None, str | None]:
     return None, None
 
 
-def _shade(color: str, lightness: float, hue_shift: float) -> str:
-    hue, light, saturation = colorsys.rgb_to_hls(*matplotlib.colors.to_rgb(color))
-    light = min(0.85, max(0.15, light) * lightness)  # black too has shades
-    return matplotlib.colors.to_hex(colorsys.hls_to_rgb((hue + hue_shift) % 1, light, saturation))
+def _shade(color: str, lightness: float, saturation: float, hue_shift: float) -> str:
+    hue, light, sat = colorsys.rgb_to_hls(*matplotlib.colors.to_rgb(color))
+    light = min(0.68, max(0.15, light) * lightness)  # never too pale on white; black too has shades
+    return matplotlib.colors.to_hex(colorsys.hls_to_rgb((hue + hue_shift) % 1, light, sat * saturation))
 
 
 def method_style(label: str) -> dict[str, Any]:
@@ -104,9 +105,8 @@ def method_style(label: str) -> dict[str, Any]:
     if variant is None:
         return {"color": METHOD_COLORS[method], "linestyle": "-"}
     index = VARIANTS.index(variant) if variant in VARIANTS else sum(map(ord, variant))  # unknown: any fixed slot
-    lightness, hue_shift = _SHADES[index % len(_SHADES)]
     style = _VARIANT_LINESTYLES[(index // len(_SHADES)) % len(_VARIANT_LINESTYLES)]
-    return {"color": _shade(METHOD_COLORS[method], lightness, hue_shift), "linestyle": style}
+    return {"color": _shade(METHOD_COLORS[method], *_SHADES[index % len(_SHADES)]), "linestyle": style}
 
 
 def method_color(label: str) -> str | None:

@@ -50,7 +50,9 @@ def test_plot_curves_and_plot_sweep_draw_the_palette_and_clip_bands():
     lines = {line.get_label().split(" (")[0]: line for line in ax.get_lines()}
     assert matplotlib.colors.to_hex(lines["goalprox"].get_color()) == plotting.METHOD_COLORS["goalprox"]
     assert lines["goalprox+no-online"].get_color() == plotting.method_color("goalprox+no-online")
-    assert lines["goalprox+no-online"].get_linestyle() == "--"
+    assert (
+        lines["goalprox+no-online"].get_linestyle() == plotting.method_style("goalprox+no-online")["linestyle"] != "-"
+    )
     (band,) = ax.collections
     assert band.get_paths()[0].vertices[:, 1].max() <= 1.0  # mean + std of the last point is above 1
     plt.close("all")
@@ -59,7 +61,7 @@ def test_plot_curves_and_plot_sweep_draw_the_palette_and_clip_bands():
     legend = {h.get_label(): h for h in figure.legends[0].legend_handles}
     assert matplotlib.colors.to_hex(legend["goalprox"].get_color()) == plotting.METHOD_COLORS["goalprox"]
     assert legend["bc"].get_color() == plotting.METHOD_COLORS["bc"] and legend["bc"].get_linestyle() == "--"
-    assert legend["goalprox+no-online"].get_linestyle() == "--"
+    assert legend["goalprox+no-online"].get_linestyle() == lines["goalprox+no-online"].get_linestyle()
     plt.close(figure)
 
     ax = plotting.plot_across_settings({"cov0.25": {"gail": runs["goalprox"]}}, ["cov0.25"], ["gail"])
