@@ -11,6 +11,7 @@ import pytest
 from helpers import REPO_ROOT
 
 NOTEBOOKS = sorted((REPO_ROOT / "notebooks").glob("*.ipynb"))
+TEACHING_NOTEBOOKS = NOTEBOOKS + sorted((REPO_ROOT / "assignments").glob("**/*.ipynb"))  # the homework too
 
 
 def _check_clean(path):
@@ -59,7 +60,7 @@ def test_the_clean_check_catches_outputs_and_counts(tmp_path):
             _check_clean(dirty)
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", TEACHING_NOTEBOOKS, ids=lambda p: p.name)
 def test_no_number_from_a_run_is_typed_in_the_markdown(path):
     """Numbers a run or a computation gives are printed by a code cell, not typed in the text, where they
     would drift from what the notebook prints: no three-decimal number in any markdown cell."""
